@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass, field
+import functools
 import json
 import math
 from pathlib import Path
@@ -58,6 +59,11 @@ class DesignSpec:
                                              'of its uncontrolled value',
                                              source='[est: 1 mm step gone within 12.5 mm of '
                                              'travel at 500 mm/min]')
+    regulation_poles: str = param('spec', unit='', choices=('spec', 'fastest_robust'),
+                                  desc='dominant regulation pair: just meet '
+                                  'disturbance_settling_time, or the fastest pair that keeps '
+                                  'every margin at every corner of the box and the noise '
+                                  'specification', source='[thesis §5.5: robust design]')
     regulation_damping: float = param(0.9, unit='1', lo=0.3, hi=2.0, desc='damping of the '
                                       'dominant regulation poles', source='[est: little '
                                       'overshoot of the disturbance response]')
@@ -240,8 +246,102 @@ def plant_margins(ctrl: RST, plant: DiscretePlant) -> Margins:
     return margins_of(open_loop(ctrl, plant, w), w, char_poly(ctrl, plant))
 
 
-def rst_design(spec: DesignSpec, plant: Plant) -> tuple[RST, dict[str, float]]:
-    """Compute the RST controller for ``plant`` (the nominal point) from ``spec``."""
+def spec_regulation_frequency(spec: DesignSpec) -> float:
+    """``ω_reg`` [rad/s] of the dominant regulation pair that just meets the disturbance
+    settling time: the 5 % settling time of the disturbance response of a double-integrator
+    loop with this pair dominant is ~ 4 / (ζ ω); 4.5 keeps a margin."""
+    return 4.5 / (spec.regulation_damping * spec.disturbance_settling_time)
+
+
+def robust_violations(spec: DesignSpec, loop: LoopParams, w_reg: float, *,
+                      corner_plants: Sequence[tuple[str, DiscretePlant]] | None = None
+                      ) -> list[str]:
+    """What the RST designed with regulation frequency ``w_reg`` misses: the margins at each
+    corner of the box (:func:`corner_fails`) and the noise specification on the nominal model.
+    Empty when it meets all of them. ``corner_plants``: the corners already discretised at
+    ``spec.rsi_period`` with their labels (saves the discretisation in a search)."""
+    nom = nominal(loop)
+    rst, _ = rst_design(spec, nom, w_reg=w_reg)
+    if corner_plants is None:
+        corner_plants = discretized_corners(loop, spec.rsi_period)
+    out = []
+    for label, dp in corner_plants:
+        why = corner_fails(plant_margins(rst, dp), spec)
+        if why:
+            out.append(f'{label}: ' + '; '.join(why))
+    noise = noise_gain_db(rst, nom, spec.noise_frequency)
+    if not noise <= spec.noise_gain_max_db:
+        out.append(f'nominal noise gain {noise:.1f} dB > {spec.noise_gain_max_db} dB')
+    return out
+
+
+def discretized_corners(loop: LoopParams, Ts: float) -> list[tuple[str, DiscretePlant]]:
+    """The corners of ``loop``'s box, labelled and discretised at ``Ts``."""
+    return [(c.label(), discretize(c, Ts)) for c in corners(loop)]
+
+
+def regulation_frequency(spec: DesignSpec, loop: LoopParams, *, rel_tol: float = 0.005
+                         ) -> tuple[float, dict[str, Any]]:
+    """Regulation frequency ``ω_reg`` [rad/s] of the dominant pair (``spec.regulation_poles``).
+
+    ``'spec'``: :func:`spec_regulation_frequency`. ``'fastest_robust'``: the largest
+    ``ω_reg >= spec_regulation_frequency(spec)`` for which :func:`robust_violations` is empty,
+    by bracketing (doubling) and bisection to ``rel_tol``; the value returned is always one that
+    was verified, the lower end of the final bracket. If even the spec's frequency violates a
+    requirement it is returned unchanged (the design then reports its failing corners).
+
+    Returns
+    -------
+    w_reg : float
+    info : dict
+        ``w_reg_spec``, and for ``'fastest_robust'`` the violations just above ``w_reg`` (what
+        limits the design) and the number of trial designs.
+    """
+    w_lo = spec_regulation_frequency(spec)
+    info: dict[str, Any] = {'w_reg_spec': w_lo}
+    if spec.regulation_poles == 'spec':
+        return w_lo, info
+    cps = discretized_corners(loop, spec.rsi_period)
+
+    def violations(w: float) -> list[str]:
+        return robust_violations(spec, loop, w, corner_plants=cps)
+
+    trials = 1
+    limit = violations(w_lo)
+    if limit:
+        info.update(trials=trials, limited_by=limit)
+        return w_lo, info
+    # Bracket: the regulation pair cannot usefully go beyond a tenth of the Nyquist frequency.
+    w_cap = 0.1 * math.pi / spec.rsi_period
+    w_hi = w_lo
+    while True:
+        w_try = min(2.0 * w_hi, w_cap)
+        trials += 1
+        why = violations(w_try)
+        if why:
+            w_hi, limit = w_try, why
+            break
+        w_lo = w_hi = w_try
+        if w_try >= w_cap:
+            info.update(trials=trials, limited_by=[f'w_reg cap 0.1 Nyquist = {w_cap:.4g} rad/s'])
+            return w_lo, info
+    while w_hi - w_lo > rel_tol * w_lo:
+        w_mid = 0.5 * (w_lo + w_hi)
+        trials += 1
+        why = violations(w_mid)
+        if why:
+            w_hi, limit = w_mid, why
+        else:
+            w_lo = w_mid
+    info.update(trials=trials, limited_by=limit)
+    return w_lo, info
+
+
+def rst_design(spec: DesignSpec, plant: Plant, *, w_reg: float | None = None
+               ) -> tuple[RST, dict[str, float]]:
+    """Compute the RST controller for ``plant`` (the nominal point) from ``spec``, with the
+    dominant regulation pair at ``w_reg`` [rad/s] (default: :func:`spec_regulation_frequency`;
+    :func:`robust_rst` applies ``spec.regulation_poles``)."""
     Ts = spec.rsi_period
     dp = discretize(plant, Ts)
     HS = polymul_q([1.0, -1.0], [1.0, -1.0])
@@ -249,10 +349,9 @@ def rst_design(spec: DesignSpec, plant: Plant) -> tuple[RST, dict[str, float]]:
     A1 = polymul_q(dp.A, HS)
     B1 = polymul_q(dp.Bd, HR)
     n_p = len(A1) - 1 + len(B1) - 1 - 1
-    # Dominant regulation pair: the 5 % settling time of the disturbance response of a
-    # double-integrator loop with this pair dominant is ~ 4 / (ζ ω); 4.5 keeps a margin.
     zeta_r = spec.regulation_damping
-    w_reg = 4.5 / (zeta_r * spec.disturbance_settling_time)
+    if w_reg is None:
+        w_reg = spec_regulation_frequency(spec)
     PD = second_order_poles(w_reg, zeta_r, Ts)
     base = polymul_q(PD, dp.A)
     n_aux = n_p - (len(base) - 1)
@@ -270,6 +369,22 @@ def rst_design(spec: DesignSpec, plant: Plant) -> tuple[RST, dict[str, float]]:
     info = {'w_reg': w_reg, 'zeta_reg': zeta_r, 'w_model': w0, 'zeta_model': zeta_m,
             'n_aux_poles': float(n_aux), 'delay_cycles': float(dp.d)}
     return RST(R=R, S=S, T=T, Am=Am, Bm=Bm, Ao=Ao, Ts=Ts), info
+
+
+def robust_rst(spec: DesignSpec, loop: LoopParams) -> tuple[RST, dict[str, Any]]:
+    """The RST of :func:`rst_design` on the nominal plant of ``loop`` with the regulation pair
+    of :func:`regulation_frequency` (``spec.regulation_poles``). Deterministic: the node at
+    start-up and ``fsw-cell design`` compute the same controller (the search, ~0.5 s, is done
+    once per (spec, loop) in a process)."""
+    rst, info = _robust_rst(spec, loop)
+    return rst, dict(info)
+
+
+@functools.lru_cache(maxsize=32)
+def _robust_rst(spec: DesignSpec, loop: LoopParams) -> tuple[RST, dict[str, Any]]:
+    w_reg, search = regulation_frequency(spec, loop)
+    rst, info = rst_design(spec, nominal(loop), w_reg=w_reg)
+    return rst, {**info, **search}
 
 
 def pi_as_rst(kp: float, ki: float, Ts: float) -> RST:
@@ -364,6 +479,18 @@ def closed_loop_tfs(ctrl: RST, plant: Plant, *, extra_delay_cycles: int = 0
     }
 
 
+def noise_gain_db(ctrl: RST, plant: Plant, noise_frequency: float, *,
+                  tf: dict[str, tuple[Array, Array]] | None = None) -> float:
+    """Largest ``|U/N| k_s`` [dB] (sensor noise → correction, relative to the series
+    stiffness) at or above ``noise_frequency`` [Hz]."""
+    tf = tf or closed_loop_tfs(ctrl, plant)
+    wn = freq_grid(ctrl.Ts)
+    z1 = np.exp(-1j * wn * ctrl.Ts)
+    KS = polyval_q(tf['nu'][0], z1) / polyval_q(tf['nu'][1], z1)
+    hi = wn >= 2 * math.pi * noise_frequency
+    return 20.0 * math.log10(float(np.max(np.abs(KS[hi]))) * plant.k_series)
+
+
 def step_metrics(ctrl: RST, plant: Plant, spec: DesignSpec, *,
                  extra_delay_cycles: int = 0) -> dict[str, float]:
     """Reference step, surface step, surface ramp and noise metrics of the unconstrained linear
@@ -380,10 +507,6 @@ def step_metrics(ctrl: RST, plant: Plant, spec: DesignSpec, *,
     yr = signal.lfilter(*tf['ry'], np.full(n, dr))
     yd = signal.lfilter(*tf['wy'], np.full(n, w0))
     yramp = signal.lfilter(*tf['wy'], spec.ramp_test_rate * t)
-    wn = freq_grid(Ts)
-    z1 = np.exp(-1j * wn * Ts)
-    KS = polyval_q(tf['nu'][0], z1) / polyval_q(tf['nu'][1], z1)
-    hi = wn >= 2 * math.pi * spec.noise_frequency
     return {
         'settling_time': settling_time(t, yr, dr, 0.02 * dr),
         'overshoot': max(0.0, float(np.max(yr) - dr) / dr),
@@ -391,7 +514,7 @@ def step_metrics(ctrl: RST, plant: Plant, spec: DesignSpec, *,
         'disturbance_settling_time': settling_time(t, yd, 0.0, 0.05 * ks * w0),
         'disturbance_iae': float(np.sum(np.abs(yd)) * Ts) / (ks * w0),
         'ramp_error_final': abs(float(yramp[-1])) / (ks * spec.ramp_test_rate),
-        'noise_gain_db': 20.0 * math.log10(float(np.max(np.abs(KS[hi]))) * ks),
+        'noise_gain_db': noise_gain_db(ctrl, plant, spec.noise_frequency, tf=tf),
         'divergence': float(np.max(np.abs(yd[-int(1.0 / Ts):]))) / (ks * w0),
     }
 
@@ -415,7 +538,7 @@ class DesignResult:
     spec: DesignSpec
     loop: LoopParams
     rst: RST
-    info: dict[str, float]
+    info: dict[str, Any]
     nominal_margins: Margins
     nominal_metrics: dict[str, float]
     spec_met: dict[str, bool]
@@ -481,7 +604,7 @@ def design(spec: DesignSpec, loop: LoopParams) -> DesignResult:
         naive Ziegler–Nichols PI of the same plant for comparison.
     """
     nom = nominal(loop)
-    rst, info = rst_design(spec, nom)
+    rst, info = robust_rst(spec, loop)
     Ts = spec.rsi_period
     nom_m = plant_margins(rst, discretize(nom, Ts))
     metrics = step_metrics(rst, nom, spec)
@@ -616,5 +739,7 @@ def main_design(argv: Sequence[str] | None = None) -> int:
 
 
 __all__ = ['DesignSpec', 'DesignResult', 'RST', 'Margins', 'design', 'plot_design',
-           'main_design', 'rst_design', 'ziegler_nichols_pi', 'pi_as_rst', 'simulate_rst',
-           'step_metrics', 'plant_margins', 'delay_cycles', 'closed_loop_tfs']
+           'main_design', 'rst_design', 'robust_rst', 'regulation_frequency',
+           'robust_violations', 'spec_regulation_frequency', 'ziegler_nichols_pi', 'pi_as_rst',
+           'simulate_rst', 'step_metrics', 'noise_gain_db', 'plant_margins', 'delay_cycles',
+           'closed_loop_tfs']

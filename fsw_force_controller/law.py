@@ -315,9 +315,9 @@ def _commit(params: ControllerParams, s: ControllerState, *, r: float, u: float,
 def runtime_rst(params: ControllerParams, spec: Any, loop: Any) -> RST:
     """The RST form of the selected law computed from ``spec`` (DesignSpec) and ``loop``
     (LoopParams) without the verification (fast: for node start-up)."""
-    from fsw_force_controller.design import rst_design, ziegler_nichols_pi
+    from fsw_force_controller.design import robust_rst, ziegler_nichols_pi
     from fsw_force_controller.loop_model import nominal
     if params.law == 'pi':
         kp, ki, _ = ziegler_nichols_pi(nominal(loop), spec.rsi_period)
         return pi_as_rst(kp, ki, spec.rsi_period)
-    return rst_design(spec, nominal(loop))[0]
+    return robust_rst(spec, loop)[0]

@@ -14,7 +14,8 @@ from scipy import signal
 
 from fsw_force_controller.baselines import compare_laws, is_settled_and_quiet, run_law
 from fsw_force_controller.design import (
-    closed_loop_tfs, design, DesignSpec, plot_design, simulate_rst, solve_bezout, spec_from_dir)
+    closed_loop_tfs, design, DesignSpec, plot_design, regulation_frequency, robust_violations,
+    simulate_rst, solve_bezout, spec_from_dir, spec_regulation_frequency)
 from fsw_force_controller.law import (
     controller_init, controller_reset, controller_step, ControllerParams)
 from fsw_force_controller.loop_model import (
@@ -112,6 +113,44 @@ def test_stiffness_halved_doubled_and_one_extra_cycle_of_delay_stay_stable(resul
         assert is_settled_and_quiet(out.y, 0.0, 0.004, tol=1.0)
         ref = simulate_rst(result.rst, p, r=np.full(n, 1000.0), extra_delay_cycles=1)
         assert is_settled_and_quiet(ref.y, 1000.0, 0.004, tol=1.0)
+
+
+def test_fastest_robust_regulation_is_verified_and_one_step_faster_breaks_a_requirement():
+    loop = loop_params_from_dir(CONFIG)[0]
+    spec = replace(spec_from_dir(CONFIG), regulation_poles='fastest_robust',
+                   monte_carlo_draws=50)
+    w_spec = spec_regulation_frequency(spec)
+    w, info = regulation_frequency(spec, loop)
+    print(w, info)
+    assert w > w_spec and info['w_reg_spec'] == w_spec
+    # Verified where it stands, and it is the fastest: 1 % faster misses a margin.
+    assert robust_violations(spec, loop, w) == []
+    assert robust_violations(spec, loop, 1.01 * w), info
+    res = design(spec, loop)
+    assert res.ok and res.info['w_reg'] == w and res.monte_carlo['unstable'] == 0
+    # The node's start-up computation gives the same controller as the design tool.
+    from fsw_force_controller.law import runtime_rst
+    rst = runtime_rst(ControllerParams(), spec, loop)
+    assert all(np.array_equal(getattr(rst, k), getattr(res.rst, k)) for k in 'RST')
+
+
+def test_spec_regulation_poles_just_meet_the_disturbance_settling_time():
+    loop = loop_params_from_dir(CONFIG)[0]
+    spec = replace(spec_from_dir(CONFIG), regulation_poles='spec', monte_carlo_draws=0)
+    w, info = regulation_frequency(spec, loop)
+    assert w == spec_regulation_frequency(spec) == 4.5 / (0.9 * spec.disturbance_settling_time)
+    res = design(spec, loop)
+    assert res.nominal_metrics['disturbance_settling_time'] <= spec.disturbance_settling_time
+
+
+def test_fastest_robust_search_reports_an_infeasible_spec_instead_of_hiding_it():
+    loop = loop_params_from_dir(CONFIG)[0]
+    spec = replace(spec_from_dir(CONFIG), regulation_poles='fastest_robust',
+                   disturbance_settling_time=0.7, monte_carlo_draws=0)
+    w, info = regulation_frequency(spec, loop)
+    assert w == spec_regulation_frequency(spec) and info['limited_by']
+    res = design(spec, loop)
+    assert not res.ok and res.failing_corners
 
 
 def test_step_simulation_equals_closed_loop_transfer_function(result):
