@@ -189,4 +189,4 @@ class PlantNode(CountingNode):
 
 
 def main(args=None) -> None:
-    run_node(PlantNode, args, events=False)  # rclpy.spin: its wall-clock timer paces live runs
+    run_node(PlantNode, args)  # EventsExecutor: its wall-clock timer paces live runs
