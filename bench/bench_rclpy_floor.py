@@ -1,5 +1,6 @@
-"""What rclpy itself costs per message, and the real-time factor that leaves a lockstep graph (JSON).
+"""What rclpy itself costs per message, and the real-time factor it leaves a lockstep graph.
 
+(JSON on stdout.)
 DESIGN.md §8 asks the lockstep graph for >= 5x real time. A lockstep exchange period (4 ms of
 sim) publishes every 4 ms topic of DESIGN.md §3 once, each delivered to the bag recorder (raw)
 and to its in-graph consumer(s). This script measures, in one process with the EventsExecutor
