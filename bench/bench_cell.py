@@ -15,13 +15,17 @@ from pathlib import Path
 import tempfile
 import time
 
+import numpy as np
+
+from launch_scripts import cdr
 from launch_scripts.bags import BagWriter, TOPICS, TYPESTORE
-from launch_scripts.direct import DirectCell, joint_state
+from launch_scripts.direct import DirectCell, joint_state, JOINTS
 from launch_scripts.runners import resolve, run_scenario
 
 
 def recorder_cost(n: int = 20000) -> dict[str, float]:
-    """Cost of writing one raw message into an MCAP bag (rosbags writer), and of serialising."""
+    """Cost of writing one raw message into an MCAP bag (BagWriter), and of serialising it
+    (rosbags' serialize_cdr of a message object, and launch_scripts.cdr from arrays)."""
     raw = TYPESTORE.serialize_cdr(joint_state(0, [0.1] * 6, [0.2] * 6, [0.3] * 6),
                                   'sensor_msgs/msg/JointState')
     with tempfile.TemporaryDirectory() as d:
@@ -36,7 +40,16 @@ def recorder_cost(n: int = 20000) -> dict[str, float]:
     for _ in range(n):
         TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
     ser_us = (time.perf_counter() - t0) / n * 1e6
-    return {'recorder_write_us_per_message': write_us, 'serialize_us_per_message': ser_us}
+    # What the direct runner does instead: launch_scripts.cdr from the arrays (same bytes).
+    js = cdr.JointStates('', JOINTS)
+    q, v, e = np.full(6, 0.1), np.full(6, 0.2), np.full(6, 0.3)
+    assert js.pack(0, q, v, e) == bytes(raw)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        js.pack(0, q, v, e)
+    cdr_us = (time.perf_counter() - t0) / n * 1e6
+    return {'recorder_write_us_per_message': write_us, 'serialize_us_per_message': ser_us,
+            'cdr_serialize_us_per_message': cdr_us}
 
 
 def direct_cores_only(name: str, duration: float) -> float:

@@ -8,8 +8,10 @@ trajectory generator answers the clock on its cycle boundaries. Every input othe
 trigger is used only if it is stamped strictly before ``t`` — the same rule the nodes follow —
 so a direct run and a lockstep run give the same numbers.
 
-Messages are built with rosbags' Jazzy types from the same numbers the nodes put in theirs, and
-written to the same kind of bag, so the two runs can be compared topic by topic.
+Messages are serialised (``launch_scripts.cdr``: the bytes rosbags' Jazzy types give) from the
+same numbers the nodes put in theirs, and written to the same kind of bag, so the two runs can
+be compared topic by topic. Nothing is built for a topic that is not written (no writer, or a
+topic left out of it).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import json
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -35,6 +37,7 @@ from fsw_robot_sim.plant import PlantNodeParams, PlantOutputs, PlantParams, Proc
 from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import check_program, trajectory_init, trajectory_step
 from fsw_robot_sim.trajectory import TrajectoryNodeParams, TrajectoryParams, TrajectoryState
+from launch_scripts import cdr
 from launch_scripts.bags import BagWriter, TOPICS, TYPESTORE
 from launch_scripts.paramspec import build_many
 from launch_scripts.scenario import Scenario
@@ -46,6 +49,11 @@ NODE_PARAMS: dict[str, tuple[type, ...]] = {
     'force_controller': (ControllerParams, DesignSpec, LoopParams),
 }
 JOINTS = ['a1', 'a2', 'a3', 'a4', 'a5', 'a6']
+PLANT_TOPICS = ('/clock', '/joint_states', '/motor_states', '/tcp_pose', '/tcp_pose_nominal',
+                '/tcp_twist', '/ft_sensor/wrench')
+PROCESS_TOPICS = ('/fsw/wrench', '/fsw/contact_jacobian', '/fsw/plunge_depth',
+                  '/fsw/tool_temperature', '/fsw/plunge_depth_nominal',
+                  '/fsw/plunge_depth_compensated')
 T = TYPESTORE.types
 
 
@@ -87,6 +95,10 @@ def wrench(ns: int, frame: str, F: Any) -> Any:
 
 def scalar(msgtype: str, value: Any) -> Any:
     return T[msgtype](data=value)
+
+
+def _no_write(topic: str, ns: int, raw: bytes) -> None:
+    """Writer of a cell without a bag (never called: no topic is recorded)."""
 
 
 @dataclass
@@ -162,32 +174,48 @@ class DirectCell:
         self.motor: list[_Held] = []
         self.t_ns = 0
         self.outputs: PlantOutputs | None = None
+        # Topics written by each component, in the order the nodes publish them.
+        self._out: Callable[[str, int, bytes], None] = (
+            writer.write if writer is not None else _no_write)
+        rec = set(writer.counts) if writer is not None else set()
+        js, pose_w = cdr.JointStates('', JOINTS), cdr.Stamped('world', 7)
+        twist_w, wrench_s = cdr.Stamped('world', 6), cdr.Stamped('ft_sensor', 6)
+        self._wrench_t, self._vec3_t = cdr.Stamped('tool', 6), cdr.Stamped('tool', 3)
+        self._temp_t, self._js = cdr.Stamped('tool', 2), js
+        plant: dict[str, Callable[[int, PlantOutputs], bytes]] = {
+            '/clock': lambda ns, o: cdr.clock(ns),
+            '/joint_states': lambda ns, o: js.pack(ns, o.q, o.v, o.tau),
+            '/motor_states': lambda ns, o: js.pack(ns, o.theta, o.theta_dot, o.tau_m),
+            '/tcp_pose': lambda ns, o: pose_w.pack(ns, o.p_WT.tolist() + o.quat_WT.tolist()),
+            '/tcp_pose_nominal': lambda ns, o: pose_w.pack(
+                ns, o.p_WT_nominal.tolist() + o.quat_WT_nominal.tolist()),
+            '/tcp_twist': lambda ns, o: twist_w.pack(ns, o.V_WT.tolist()),
+            '/ft_sensor/wrench': lambda ns, o: wrench_s.pack(ns, o.F_S_S.tolist()),
+        }
+        self._pose_w = pose_w
+        self._plant_topics = [(t, plant[t]) for t in PLANT_TOPICS if t in rec]
+        self._proc_topics = {t for t in PROCESS_TOPICS if t in rec}
+        self._ctrl_topics = {t for t in ('/rsi/correction', '/force_controller/state')
+                             if t in rec}
+        self._traj_topics = {t for t in ('/joint_command', '/tcp_pose_programmed') if t in rec}
 
     def _plan(self, q0: Any) -> None:
         planned = check_program(self.traj_robot, self.program, self.tp, q0)
         self.traj = trajectory_init(self.traj_robot, self.tp, planned, q0,
                                     start=self.tnode.autostart)
 
-    def _write(self, topic: str, ns: int, msg: Any) -> None:
-        if self.writer is not None and topic in self.writer.counts:
-            self.writer.write(topic, ns, bytes(TYPESTORE.serialize_cdr(msg, TOPICS[topic][0])))
+    def _recorded(self, topic: str) -> bool:
+        return self.writer is not None and topic in self.writer.counts
 
     # --- the four components -------------------------------------------------------------
 
     def _plant_publish(self, o: PlantOutputs) -> None:
         ns = self.t_ns
         self.outputs = o
-        self._write('/clock', ns, T['rosgraph_msgs/msg/Clock'](clock=_time(ns)))
-        self._write('/joint_states', ns, joint_state(ns, o.q, o.v, o.tau))
-        self._write('/motor_states', ns, joint_state(ns, o.theta, o.theta_dot, o.tau_m))
-        self._write('/tcp_pose', ns, pose(ns, o.p_WT, o.quat_WT))
-        self._write('/tcp_pose_nominal', ns, pose(ns, o.p_WT_nominal, o.quat_WT_nominal))
-        V = o.V_WT
-        tw = T['geometry_msgs/msg/Twist'](linear=_vec3(V[:3]), angular=_vec3(V[3:]))
-        self._write('/tcp_twist', ns, T['geometry_msgs/msg/TwistStamped'](
-            header=_header(ns, 'world'), twist=tw))
-        self._write('/ft_sensor/wrench', ns, wrench(ns, 'ft_sensor', o.F_S_S))
-        self.motor.append(_Held(ns, np.array([float(x) for x in o.theta])))
+        self.motor.append(_Held(ns, o.theta.copy()))
+        w = self._out
+        for topic, raw in self._plant_topics:
+            w(topic, ns, raw(ns, o))
 
     def _process(self, o: PlantOutputs) -> None:
         ns = self.t_ns
@@ -198,61 +226,72 @@ class DirectCell:
             return
         dt = FIRST_STEP_DT if self.proc_last is None else (ns - self.proc_last) * 1e-9
         self.proc_last = ns
-        p = np.array([float(x) for x in o.p_WT])
-        q = [float(x) for x in o.quat_WT]
-        V = np.array([float(x) for x in o.V_WT])
-        out, self.proc = process_step(self.xp, self.proc, t=ns * 1e-9, p_WT=p, quat_WT=q, V_WT=V,
+        out, self.proc = process_step(self.xp, self.proc, t=ns * 1e-9, p_WT=o.p_WT,
+                                      quat_WT=o.quat_WT, V_WT=o.V_WT,
                                       spindle_speed=self.spindle_speed, dt=dt)
-        F = np.array([float(x) for x in out.F_T_T])
-        n = out.n_W
-        jac = np.array([out.k_d, out.c_d, float(n[0]), float(n[1]), float(n[2]), float(ns)])
+        F = out.F_T_T.copy()
+        n = out.n_W.tolist()
+        jac = np.array([out.k_d, out.c_d, n[0], n[1], n[2], float(ns)])
         self.proc_wrench = (ns, F, jac)
         self.last_axial_force = -float(F[2])
         self.last_plunge_depth = float(out.plunge_depth)
-        self._write('/fsw/wrench', ns, wrench(ns, 'tool', F))
-        self._write('/fsw/contact_jacobian', ns, T['std_msgs/msg/Float64MultiArray'](
-            layout=T['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0), data=jac))
-        self._write('/fsw/plunge_depth', ns, scalar('std_msgs/msg/Float64', out.plunge_depth))
-        self._write('/fsw/tool_temperature', ns, T['sensor_msgs/msg/Temperature'](
-            header=_header(ns, 'tool'), temperature=out.temperature - 273.15, variance=0.0))
-        # The three plunge depths of thesis §4.5: true (above), nominal (rigid FK of the motor
-        # angles) and nominal corrected by the robot's compliance.
-        pn = np.array([float(x) for x in o.p_WT_nominal])
-        R = rot_from_unit_quat([float(x) for x in o.quat_WT_nominal], '/tcp_pose_nominal')
-        depth, grad = plunge_depth(self.xp, pn)
-        comp = compensated_depth(self.xp, depth, grad, R[:, 2], out.force_axial)
-        self._write('/fsw/plunge_depth_nominal', ns, scalar('std_msgs/msg/Float64', depth))
-        self._write('/fsw/plunge_depth_compensated', ns, scalar('std_msgs/msg/Float64', comp))
+        if self._proc_topics:
+            w = self._out
+            rec = self._proc_topics
+            if '/fsw/wrench' in rec:
+                w('/fsw/wrench', ns, self._wrench_t.pack(ns, F.tolist()))
+            if '/fsw/contact_jacobian' in rec:
+                w('/fsw/contact_jacobian', ns, cdr.float64_multi_array(jac))
+            if '/fsw/plunge_depth' in rec:
+                w('/fsw/plunge_depth', ns, cdr.float64(out.plunge_depth))
+            if '/fsw/tool_temperature' in rec:
+                w('/fsw/tool_temperature', ns,
+                  self._temp_t.pack(ns, (out.temperature - 273.15, 0.0)))
+            # The three plunge depths of thesis §4.5: true (above), nominal (rigid FK of the
+            # motor angles) and nominal corrected by the robot's compliance.
+            if '/fsw/plunge_depth_nominal' in rec or '/fsw/plunge_depth_compensated' in rec:
+                R = rot_from_unit_quat(o.quat_WT_nominal, '/tcp_pose_nominal')
+                depth, grad = plunge_depth(self.xp, o.p_WT_nominal)
+                comp = compensated_depth(self.xp, depth, grad, R[:, 2], out.force_axial)
+                if '/fsw/plunge_depth_nominal' in rec:
+                    w('/fsw/plunge_depth_nominal', ns, cdr.float64(depth))
+                if '/fsw/plunge_depth_compensated' in rec:
+                    w('/fsw/plunge_depth_compensated', ns, cdr.float64(comp))
         if out.phase != self.phase:
             self.phase = out.phase
-            self._write('/fsw/phase', ns, scalar('std_msgs/msg/String', out.phase))
+            self._write_string('/fsw/phase', ns, out.phase)
         if out.fault is not None and out.fault != self.fault:
             self.fault = out.fault
-            self._write('/fsw/fault', ns, scalar('std_msgs/msg/String', out.fault))
+            self._write_string('/fsw/fault', ns, out.fault)
             self.ctrl_events['fault'].append(_Held(ns, out.fault))
+
+    def _write_string(self, topic: str, ns: int, text: str) -> None:
+        if self._recorded(topic):
+            self._out(topic, ns, cdr.string(text))
 
     def _controller(self, o: PlantOutputs) -> None:
         ns = self.t_ns
         if ns % self.rsi_ns != 0 or ns <= self.ctrl_done:
             return
-        F = np.array([float(x) for x in o.F_S_S], dtype=np.float64)
         enable = _newest_before(self.ctrl_events['enable'], ns)
         if enable is not None:
             self.ctrl_enabled = enable
         fault = _newest_before(self.ctrl_events['fault'], ns)
         ref = _newest_before(self.ctrl_events['ref'], ns)
-        out, self.ctrl = controller_step(self.cp, self.ctrl, t=ns * 1e-9, F_S_S=F,
+        out, self.ctrl = controller_step(self.cp, self.ctrl, t=ns * 1e-9, F_S_S=o.F_S_S,
                                          force_reference=ref, enabled=self.ctrl_enabled,
                                          process_fault=fault or None,
                                          dt=self.rsi_ns * 1e-9)
         self.ctrl_done = ns
-        c = np.array([float(v) for v in out.correction_T])
+        c = out.correction_T.copy()
         self.corr.append(_Held(ns, c))
-        self._write('/rsi/correction', ns, T['geometry_msgs/msg/Vector3Stamped'](
-            header=_header(ns, 'tool'), vector=_vec3(c)))
-        self._write('/force_controller/state', ns, scalar('std_msgs/msg/String', json.dumps(
-            {'stamp_ns': ns, 'law': self.cp.law, 'enabled': self.ctrl_enabled,
-             **out.to_dict()})))
+        if self._ctrl_topics:
+            if '/rsi/correction' in self._ctrl_topics:
+                self._out('/rsi/correction', ns, self._vec3_t.pack(ns, c.tolist()))
+            if '/force_controller/state' in self._ctrl_topics:
+                self._out('/force_controller/state', ns, cdr.string(json.dumps(
+                    {'stamp_ns': ns, 'law': self.cp.law, 'enabled': self.ctrl_enabled,
+                     **out.to_dict()})))
 
     def _trajectory(self) -> None:
         ns = self.t_ns
@@ -267,28 +306,30 @@ class DirectCell:
                                          correction_T=corr, q_motor=q_motor)
         if out.q_cmd is None or out.v_cmd is None:
             return
-        self._write('/joint_command', ns, joint_state(ns, out.q_cmd, out.v_cmd, None))
-        self._write('/tcp_pose_programmed', ns, pose(ns, out.p_WT_prog, out.quat_WT_prog))
-        q = np.array([float(x) for x in out.q_cmd])
-        v = np.array([float(x) for x in out.v_cmd])
+        if self._traj_topics:
+            if '/joint_command' in self._traj_topics:
+                self._out('/joint_command', ns, self._js.pack(ns, out.q_cmd, out.v_cmd, ()))
+            if '/tcp_pose_programmed' in self._traj_topics:
+                assert out.p_WT_prog is not None and out.quat_WT_prog is not None
+                self._out('/tcp_pose_programmed', ns, self._pose_w.pack(
+                    ns, out.p_WT_prog.tolist() + out.quat_WT_prog.tolist()))
         if self.cmd is None or ns > self.cmd[0]:
-            self.cmd = (ns, JointCommand(t=ns * 1e-9, q=q, v=v))
-        events = (('spindle_speed', '/fsw/spindle_speed'),
-                  ('force_reference', '/fsw/force_reference'),
-                  ('force_control', '/fsw/force_control_enable'))
-        for key, topic in events:
-            value = getattr(out, key)
-            if value is None:
-                continue
-            if key == 'force_control':
-                self._write(topic, ns, scalar('std_msgs/msg/Bool', bool(value)))
-                self.ctrl_events['enable'].append(_Held(ns, bool(value)))
-            else:
-                self._write(topic, ns, scalar('std_msgs/msg/Float64', float(value)))
-                if key == 'spindle_speed':
-                    self.spindle.append(_Held(ns, float(value)))
-                else:
-                    self.ctrl_events['ref'].append(_Held(ns, float(value)))
+            self.cmd = (ns, JointCommand(t=ns * 1e-9, q=out.q_cmd.copy(), v=out.v_cmd.copy()))
+        if out.spindle_speed is not None:
+            value = float(out.spindle_speed)
+            if self._recorded('/fsw/spindle_speed'):
+                self._out('/fsw/spindle_speed', ns, cdr.float64(value))
+            self.spindle.append(_Held(ns, value))
+        if out.force_reference is not None:
+            value = float(out.force_reference)
+            if self._recorded('/fsw/force_reference'):
+                self._out('/fsw/force_reference', ns, cdr.float64(value))
+            self.ctrl_events['ref'].append(_Held(ns, value))
+        if out.force_control is not None:
+            on = bool(out.force_control)
+            if self._recorded('/fsw/force_control_enable'):
+                self._out('/fsw/force_control_enable', ns, cdr.boolean(on))
+            self.ctrl_events['enable'].append(_Held(ns, on))
 
     def _react(self, o: PlantOutputs) -> None:
         self._plant_publish(o)

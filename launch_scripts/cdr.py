@@ -1,0 +1,220 @@
+"""CDR bytes of the fixed message types of DESIGN.md §3, without building message objects.
+
+The direct runner writes ~17 messages per 4 ms exchange; building rosbags message objects and
+serialising them with ``TYPESTORE.serialize_cdr`` costs ~20 µs a message, this module ~1 µs.
+The output is byte for byte what ``TYPESTORE.serialize_cdr`` gives (test_cdr.py checks every
+topic type of :data:`launch_scripts.bags.TOPICS`): little-endian CDR (encapsulation header
+``00 01 00 00``), XCDR1 alignment of every primitive to its size counted from the end of that
+header, zero padding (none before the elements of an empty sequence), strings as ``uint32``
+length (with the NUL) + bytes + NUL, sequences as ``uint32`` count + elements, and no padding
+after the last field.
+
+Each serialiser is one ``struct.Struct.pack`` call whose format (with the padding) is computed
+once per combination of the variable lengths (frame id, sequence lengths) and cached; the
+:class:`Stamped` and :class:`JointStates` objects keep their constant fields, for a caller that
+writes the same topic every exchange.
+
+This module does not import rclpy.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any, Callable, Sequence
+
+ENCAPSULATION = b'\x00\x01\x00\x00'
+_NS = 1_000_000_000
+
+
+class _Layout:
+    """Builds a ``struct`` format field by field, with the XCDR1 padding between fields."""
+
+    def __init__(self) -> None:
+        self.fmt = ['<4s']
+        self.pos = 0  # offset from the end of the encapsulation header
+
+    def _align(self, size: int) -> None:
+        pad = -self.pos % size
+        if pad:
+            self.fmt.append(f'{pad}x')
+            self.pos += pad
+
+    def prim(self, code: str, count: int = 1) -> _Layout:
+        """``count`` primitives of struct code ``code`` (i, I, d, B)."""
+        if not count:  # an empty sequence's elements add no padding either
+            return self
+        size = struct.calcsize('<' + code)
+        self._align(size)
+        self.fmt.append(f'{count}{code}')
+        self.pos += size * count
+        return self
+
+    def string(self, n_bytes: int) -> _Layout:
+        """A string of ``n_bytes`` encoded bytes: length, the bytes (an ``s`` field), NUL."""
+        self.prim('I')
+        self.fmt.append(f'{n_bytes + 1}s')  # struct pads the NUL
+        self.pos += n_bytes + 1
+        return self
+
+    def double_seq(self, n: int) -> _Layout:
+        """A ``float64[]`` of ``n`` elements."""
+        return self.prim('I').prim('d', n)
+
+    def header(self, frame: bytes) -> _Layout:
+        """``std_msgs/Header``: stamp (int32 sec, uint32 nanosec), frame_id."""
+        return self.prim('i').prim('I').string(len(frame))
+
+    def build(self) -> struct.Struct:
+        return struct.Struct(''.join(self.fmt))
+
+
+def _floats(values: Any) -> list[float]:
+    """Python floats of a numpy array or a sequence (bit patterns kept: -0.0, NaN)."""
+    tolist = getattr(values, 'tolist', None)
+    out: list[float] = tolist() if tolist is not None else list(values)
+    return out
+
+
+def stamp(ns: int) -> tuple[int, int]:
+    """``builtin_interfaces/Time`` (sec, nanosec) of an integer nanosecond stamp."""
+    sec, nsec = divmod(int(ns), _NS)
+    return sec, nsec
+
+
+class Stamped:
+    """Serialiser of a message that is a Header followed by ``n`` float64 fields.
+
+    ``PoseStamped`` (n = 7: position, orientation x y z w), ``TwistStamped`` and
+    ``WrenchStamped`` (6), ``Vector3Stamped`` (3), ``Temperature`` (2: temperature, variance).
+    """
+
+    def __init__(self, frame: str, n: int) -> None:
+        f = frame.encode()
+        self._pack = _Layout().header(f).prim('d', n).build().pack
+        self._frame = (len(f) + 1, f)
+        self.n = n
+
+    def pack(self, ns: int, values: Sequence[float]) -> bytes:
+        """CDR bytes of the message stamped ``ns`` with the ``n`` ``values``."""
+        sec, nsec = divmod(int(ns), _NS)
+        return self._pack(ENCAPSULATION, sec, nsec, *self._frame, *values)
+
+
+class JointStates:
+    """Serialiser of ``sensor_msgs/JointState`` with a fixed frame and joint names."""
+
+    def __init__(self, frame: str, names: Sequence[str]) -> None:
+        self._f = frame.encode()
+        self._names = tuple(n.encode() for n in names)
+        self._const: list[Any] = [len(self._f) + 1, self._f, len(self._names)]
+        for n in self._names:
+            self._const += (len(n) + 1, n)
+        self._packs: dict[tuple[int, int, int], Callable[..., bytes]] = {}
+
+    def _struct(self, key: tuple[int, int, int]) -> Callable[..., bytes]:
+        lay = _Layout().header(self._f).prim('I')
+        for name in self._names:
+            lay.string(len(name))
+        pack = lay.double_seq(key[0]).double_seq(key[1]).double_seq(key[2]).build().pack
+        self._packs[key] = pack
+        return pack
+
+    def pack(self, ns: int, position: Any, velocity: Any, effort: Any) -> bytes:
+        """CDR bytes stamped ``ns``; arrays or sequences of floats (``effort`` may be empty)."""
+        p, v, e = _floats(position), _floats(velocity), _floats(effort)
+        key = (len(p), len(v), len(e))
+        pack = self._packs.get(key) or self._struct(key)
+        sec, nsec = divmod(int(ns), _NS)
+        return pack(ENCAPSULATION, sec, nsec, *self._const, key[0], *p, key[1], *v, key[2], *e)
+
+
+_CLOCK = _Layout().prim('i').prim('I').build()
+
+
+def clock(ns: int) -> bytes:
+    """``rosgraph_msgs/Clock``."""
+    sec, nsec = divmod(int(ns), _NS)
+    return _CLOCK.pack(ENCAPSULATION, sec, nsec)
+
+
+_STAMPED: dict[tuple[str, int], Stamped] = {}
+_JOINT_STATES: dict[tuple[str, tuple[str, ...]], JointStates] = {}
+
+
+def _stamped(frame: str, n: int) -> Stamped:
+    s = _STAMPED.get((frame, n))
+    if s is None:
+        s = _STAMPED[frame, n] = Stamped(frame, n)
+    return s
+
+
+def pose_stamped(ns: int, frame: str, p: Any, quat: Any) -> bytes:
+    """``geometry_msgs/PoseStamped``: position ``p`` (3), orientation ``quat`` [x, y, z, w]."""
+    return _stamped(frame, 7).pack(ns, _floats(p)[:3] + _floats(quat)[:4])
+
+
+def twist_stamped(ns: int, frame: str, V: Any) -> bytes:
+    """``geometry_msgs/TwistStamped``: ``V = [vx, vy, vz, wx, wy, wz]``."""
+    return _stamped(frame, 6).pack(ns, _floats(V)[:6])
+
+
+def wrench_stamped(ns: int, frame: str, F: Any) -> bytes:
+    """``geometry_msgs/WrenchStamped``: ``F = [fx, fy, fz, tx, ty, tz]``."""
+    return _stamped(frame, 6).pack(ns, _floats(F)[:6])
+
+
+def vector3_stamped(ns: int, frame: str, v: Any) -> bytes:
+    """``geometry_msgs/Vector3Stamped``."""
+    return _stamped(frame, 3).pack(ns, _floats(v)[:3])
+
+
+def temperature(ns: int, frame: str, value: float, variance: float) -> bytes:
+    """``sensor_msgs/Temperature``: temperature [°C] and its variance."""
+    return _stamped(frame, 2).pack(ns, (float(value), float(variance)))
+
+
+def joint_state(ns: int, frame: str, names: Sequence[str], position: Any, velocity: Any,
+                effort: Any) -> bytes:
+    """``sensor_msgs/JointState`` (``effort`` may be empty)."""
+    key = (frame, tuple(names))
+    js = _JOINT_STATES.get(key)
+    if js is None:
+        js = _JOINT_STATES[key] = JointStates(frame, names)
+    return js.pack(ns, position, velocity, effort)
+
+
+_MULTI_ARRAY: dict[int, Callable[..., bytes]] = {}
+
+
+def float64_multi_array(data: Any) -> bytes:
+    """``std_msgs/Float64MultiArray`` with an empty layout (no dims, data_offset 0)."""
+    d = _floats(data)
+    pack = _MULTI_ARRAY.get(len(d))
+    if pack is None:
+        # layout: dim (empty sequence of MultiArrayDimension), data_offset; then data.
+        pack = _MULTI_ARRAY[len(d)] = _Layout().prim('I').prim('I').double_seq(len(d)).build(
+            ).pack
+    return pack(ENCAPSULATION, 0, 0, len(d), *d)
+
+
+_F64 = _Layout().prim('d').build()
+_BOOL = _Layout().prim('B').build()
+
+
+def float64(value: float) -> bytes:
+    """``std_msgs/Float64``."""
+    return _F64.pack(ENCAPSULATION, float(value))
+
+
+def boolean(value: bool) -> bytes:
+    """``std_msgs/Bool``."""
+    return _BOOL.pack(ENCAPSULATION, 1 if value else 0)
+
+
+_U32 = struct.Struct('<I')
+
+
+def string(value: str) -> bytes:
+    """``std_msgs/String`` (UTF-8)."""
+    b = value.encode()
+    return b''.join((ENCAPSULATION, _U32.pack(len(b) + 1), b, b'\x00'))

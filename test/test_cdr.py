@@ -1,0 +1,128 @@
+"""launch_scripts.cdr gives the bytes of rosbags' ``serialize_cdr`` for every topic type."""
+
+from __future__ import annotations
+
+import math
+import random
+import struct
+
+import numpy as np
+import pytest
+
+from launch_scripts import cdr
+from launch_scripts.bags import TOPICS, TYPESTORE
+
+T = TYPESTORE.types
+FRAMES = ['', 'a', 'ab', 'abc', 'tool', 'world', 'ft_sensor', 'base_link_x', 'a_much_longer_frame']
+SPECIAL = [0.0, -0.0, math.nan, math.inf, -math.inf, 5e-324, -1.7976931348623157e308, 1.0,
+           -7000.000000000001]
+STAMPS = [0, 1, 999_999_999, 1_000_000_000, 4_000_000, 68_000_000_000, 2**31 * 1_000_000_000 - 1]
+
+
+def _values(rng: random.Random, n: int) -> list[float]:
+    out = []
+    for _ in range(n):
+        r = rng.random()
+        if r < 0.3:
+            out.append(rng.choice(SPECIAL))
+        elif r < 0.6:
+            out.append(rng.uniform(-1e4, 1e4))
+        else:
+            out.append(struct.unpack('<d', rng.getrandbits(64).to_bytes(8, 'little'))[0])
+    return out
+
+
+def _time(ns):
+    return T['builtin_interfaces/msg/Time'](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def _header(ns, frame):
+    return T['std_msgs/msg/Header'](stamp=_time(ns), frame_id=frame)
+
+
+def _vec3(x):
+    return T['geometry_msgs/msg/Vector3'](x=x[0], y=x[1], z=x[2])
+
+
+def _case(msgtype: str, rng: random.Random):
+    """(rosbags message, cdr bytes) of one random message of ``msgtype``."""
+    ns = rng.choice(STAMPS + [rng.randrange(0, 2**31 * 1_000_000_000)])
+    frame = rng.choice(FRAMES)
+    if msgtype == 'rosgraph_msgs/msg/Clock':
+        return T[msgtype](clock=_time(ns)), cdr.clock(ns)
+    if msgtype == 'sensor_msgs/msg/JointState':
+        n = rng.choice([0, 1, 6, 7])
+        names = [''.join(rng.choice('abcxyz_0123') for _ in range(rng.randrange(0, 9)))
+                 for _ in range(n)]
+        p, v = _values(rng, n), _values(rng, n)
+        e = _values(rng, rng.choice([0, n]))
+        msg = T[msgtype](header=_header(ns, frame), name=names, position=np.array(p),
+                         velocity=np.array(v), effort=np.array(e, dtype=np.float64))
+        as_array = rng.random() < 0.5  # numpy arrays or plain lists give the same bytes
+        conv = np.array if as_array else list
+        return msg, cdr.joint_state(ns, frame, names, conv(p), conv(v), conv(e))
+    if msgtype == 'geometry_msgs/msg/PoseStamped':
+        x = _values(rng, 7)
+        P = T['geometry_msgs/msg/Pose'](
+            position=T['geometry_msgs/msg/Point'](x=x[0], y=x[1], z=x[2]),
+            orientation=T['geometry_msgs/msg/Quaternion'](x=x[3], y=x[4], z=x[5], w=x[6]))
+        return (T[msgtype](header=_header(ns, frame), pose=P),
+                cdr.pose_stamped(ns, frame, np.array(x[:3]), np.array(x[3:])))
+    if msgtype == 'geometry_msgs/msg/TwistStamped':
+        x = _values(rng, 6)
+        tw = T['geometry_msgs/msg/Twist'](linear=_vec3(x[:3]), angular=_vec3(x[3:]))
+        return T[msgtype](header=_header(ns, frame), twist=tw), cdr.twist_stamped(
+            ns, frame, np.array(x))
+    if msgtype == 'geometry_msgs/msg/WrenchStamped':
+        x = _values(rng, 6)
+        W = T['geometry_msgs/msg/Wrench'](force=_vec3(x[:3]), torque=_vec3(x[3:]))
+        return T[msgtype](header=_header(ns, frame), wrench=W), cdr.wrench_stamped(
+            ns, frame, np.array(x))
+    if msgtype == 'geometry_msgs/msg/Vector3Stamped':
+        x = _values(rng, 3)
+        return T[msgtype](header=_header(ns, frame), vector=_vec3(x)), cdr.vector3_stamped(
+            ns, frame, np.array(x))
+    if msgtype == 'sensor_msgs/msg/Temperature':
+        x = _values(rng, 2)
+        return (T[msgtype](header=_header(ns, frame), temperature=x[0], variance=x[1]),
+                cdr.temperature(ns, frame, x[0], x[1]))
+    if msgtype == 'std_msgs/msg/Float64MultiArray':
+        x = _values(rng, rng.choice([0, 1, 5, 6]))
+        msg = T[msgtype](layout=T['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0),
+                         data=np.array(x, dtype=np.float64))
+        return msg, cdr.float64_multi_array(np.array(x))
+    if msgtype == 'std_msgs/msg/Float64':
+        x = _values(rng, 1)[0]
+        return T[msgtype](data=x), cdr.float64(np.float64(x) if rng.random() < 0.5 else x)
+    if msgtype == 'std_msgs/msg/Bool':
+        b = rng.random() < 0.5
+        return T[msgtype](data=b), cdr.boolean(b)
+    if msgtype == 'std_msgs/msg/String':
+        s = ''.join(rng.choice('abc {}":,.-0123456789_') for _ in range(rng.randrange(0, 40)))
+        return T[msgtype](data=s), cdr.string(s)
+    raise AssertionError(f'no case for {msgtype}')
+
+
+@pytest.mark.parametrize('msgtype', sorted({t for t, _ in TOPICS.values()}))
+def test_cdr_bytes_equal_rosbags_serialize_cdr_on_varied_values(msgtype):
+    rng = random.Random(msgtype)
+    for _ in range(300):
+        msg, raw = _case(msgtype, rng)
+        assert raw == bytes(TYPESTORE.serialize_cdr(msg, msgtype)), msg
+
+
+def test_cdr_keeps_negative_zero_and_nan_payloads():
+    nan = struct.unpack('<d', bytes.fromhex('0100000000f8ff7f'))[0]  # a NaN with a payload
+    raw = cdr.wrench_stamped(4_000_000, 'tool', np.array([-0.0, nan, 0.0, 1.0, 2.0, 3.0]))
+    msg = T['geometry_msgs/msg/WrenchStamped'](
+        header=_header(4_000_000, 'tool'), wrench=T['geometry_msgs/msg/Wrench'](
+            force=_vec3([-0.0, nan, 0.0]), torque=_vec3([1.0, 2.0, 3.0])))
+    assert raw == bytes(TYPESTORE.serialize_cdr(msg, 'geometry_msgs/msg/WrenchStamped'))
+    assert raw[-48:-40] == bytes.fromhex('0000000000000080')
+    assert raw[-40:-32] == bytes.fromhex('0100000000f8ff7f')
+
+
+def test_every_topic_type_has_a_case():
+    rng = random.Random(0)
+    for msgtype, _ in TOPICS.values():
+        _case(msgtype, rng)
