@@ -14,7 +14,7 @@ Modes: ``idle`` (disabled: correction held, bumpless), ``active`` (closed loop),
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 import math
 from typing import Any
 
@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fsw_force_controller.design import DesignResult, pi_as_rst, RST
+from launch_scripts.frozen import frozen_new, frozen_replace as replace
 from launch_scripts.paramspec import param
 
 Array = NDArray[np.float64]
@@ -168,10 +169,10 @@ def _push(h: Array, x: float) -> Array:
 
 
 def _out(state: ControllerState, *, saturated: bool, stale: bool) -> ControllerOutputs:
-    return ControllerOutputs(correction_T=np.array([0.0, 0.0, state.c]), mode=state.mode,
-                             fault=state.fault, saturated=saturated, stale=stale,
-                             force_axial=state.y, reference=state.r,
-                             counters=dict(state.counters))
+    return frozen_new(ControllerOutputs, {
+        'correction_T': np.array([0.0, 0.0, state.c]), 'mode': state.mode,
+        'fault': state.fault, 'saturated': saturated, 'stale': stale, 'force_axial': state.y,
+        'reference': state.r, 'counters': dict(state.counters)})
 
 
 def controller_step(params: ControllerParams, state: ControllerState, *, t: float,
@@ -223,7 +224,7 @@ def controller_step(params: ControllerParams, state: ControllerState, *, t: floa
         cnt['missing_samples'] += 1
     else:
         F = np.asarray(F_S_S, dtype=np.float64)
-        if F.shape != (6,) or not np.all(np.isfinite(F)):
+        if F.shape != (6,) or not all(map(math.isfinite, F.tolist())):
             cnt['nan_samples'] += 1
         else:
             valid = True

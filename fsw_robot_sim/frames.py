@@ -54,10 +54,14 @@ def abc_from_rot(R: Array) -> Array:
 
 def transform(R: Array, p: Array) -> Array:
     """4×4 homogeneous transform from rotation ``R`` and translation ``p``."""
-    X = np.eye(4)
+    X = np.empty((4, 4))
     X[:3, :3] = R
     X[:3, 3] = p
+    X[3] = _LAST_ROW
     return X
+
+
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def inverse(X: Array) -> Array:

@@ -166,4 +166,7 @@ def ft_step(m: FtSensorModel, state: FtSensorState, *, F_T_T: Array, R_WS: Array
         y = u
     else:
         y = u
-    return y, FtSensorState(y=y, seed=state.seed, sample=state.sample + 1)
+    # Every field given, no __post_init__: the instance dict directly (half the cost).
+    new = object.__new__(FtSensorState)
+    new.__dict__.update(y=y, seed=state.seed, sample=state.sample + 1)
+    return y, new

@@ -707,6 +707,29 @@ def _nearest_of(km: KinematicModel, sols: list[tuple[int, list[float]]], q_seed:
     return None if best is None else np.array(best)
 
 
+def _solve(A: Array, b: Array) -> Array:
+    """``np.linalg.solve(A, b)`` for one (6, 6) system, without its per-call set-up.
+
+    The same LAPACK ``gesv`` gufunc ``np.linalg.solve`` calls (so the same bits), minus the
+    argument checks and the ``errstate`` context (~10 µs of a 13 µs call). A singular matrix
+    gives a non-finite result (and numpy's "invalid value" RuntimeWarning), then goes through
+    ``np.linalg.solve`` for its ``LinAlgError``.
+    """
+    if _SOLVE1 is not None and A.dtype == np.float64 and b.dtype == np.float64:
+        with_nan: Array = _SOLVE1(A, b, signature='dd->d')
+        if math.isfinite(float(with_nan.sum())):
+            return with_nan
+    out: Array = np.linalg.solve(A, b)
+    return out
+
+
+try:  # numpy's private gufunc module (numpy 1.x and 2.x); without it, np.linalg.solve
+    from numpy.linalg import _umath_linalg
+    _SOLVE1: Any = _umath_linalg.solve1
+except (ImportError, AttributeError):  # pragma: no cover
+    _SOLVE1 = None
+
+
 def tcp_twist(km: KinematicModel, q: Array, qd: Array) -> Array:
     """Direct kinematic model: tool twist ``V_WT`` (6,) [m/s, rad/s] of ``q̇`` [rad/s]."""
     out: Array = jacobian(km, q) @ _check_q(qd, 'qd')
@@ -734,7 +757,7 @@ def joint_velocity(km: KinematicModel, q: Array, V_WT: Array, *, damping: float 
         With ``damping == 0`` when the configuration is singular.
     """
     V = np.asarray(V_WT, dtype=np.float64)
-    if V.shape != (6,) or not np.all(np.isfinite(V)):
+    if V.shape != (6,) or not all(map(math.isfinite, V.tolist())):
         raise ValueError(f'V_WT = {V.tolist()} must be 6 finite values')
     if not (math.isfinite(damping) and damping >= 0.0):
         raise ValueError(f'damping = {damping!r} must be finite and >= 0')
@@ -743,8 +766,7 @@ def joint_velocity(km: KinematicModel, q: Array, V_WT: Array, *, damping: float 
         out: Array = J.T @ np.linalg.solve(J @ J.T + damping ** 2 * np.eye(6), V)
         return out
     if sigma_tol <= 0.0:
-        out = np.linalg.solve(J, V)
-        return out
+        return _solve(J, V)
     scale = np.diag([1.0 / _arm_length(km)] * 3 + [1.0] * 3)
     smin = float(np.linalg.svd(scale @ J, compute_uv=False)[-1])
     if smin < sigma_tol:

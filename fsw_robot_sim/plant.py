@@ -414,7 +414,8 @@ def _contact(state: PlantState, w: ProcessWrench, coupling: str = 'stiffness') -
     else:
         t0, p0, v0 = min(state.history, key=lambda e: abs(e[0] - w.t))
     n = _check_vec('wrench.n_W', w.n_W, 3)
-    return Contact(F_T_T=F, k_d=k_d, c_d=c_d, n_W=n / math.sqrt(n @ n), p0=p0, v0=v0)
+    return _frozen(Contact, {'F_T_T': F, 'k_d': k_d, 'c_d': c_d, 'n_W': n / math.sqrt(n @ n),
+                             'p0': p0, 'v0': v0})
 
 
 def clamp_command(robot: RobotParams, command: JointCommand, *,
@@ -427,6 +428,13 @@ def clamp_command(robot: RobotParams, command: JointCommand, *,
     q = _check_vec('command.q', command.q, 6)
     v = _check_vec('command.v', command.v, 6)
     lo, hi, vm = limits if limits is not None else joint_limits(robot)
+    # Fast path: a setpoint inside the limits (np.clip costs ~20 µs on 6-vectors).
+    ql, vl, lol, hil, vml = q.tolist(), v.tolist(), lo.tolist(), hi.tolist(), vm.tolist()
+    for j in range(6):
+        if not (lol[j] <= ql[j] <= hil[j] and -vml[j] <= vl[j] <= vml[j]):
+            break
+    else:
+        return JointCommand(t=command.t, q=q.copy(), v=v.copy()), False
     qc, vc = np.clip(q, lo, hi), np.clip(v, -vm, vm)
     q_out = bool((qc != q).any())
     if q_out:

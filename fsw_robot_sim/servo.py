@@ -46,13 +46,23 @@ class InterpolatorState:
 
     def __post_init__(self) -> None:
         T = self.t_b - self.t_a
-        W = np.zeros((4, 12))
         if T > 0.0:
-            dq = self.q_b - self.q_a
-            c2 = 3.0 * dq - T * (2.0 * self.v_a + self.v_b)
-            c3 = -2.0 * dq + T * (self.v_a + self.v_b)
-            W[0, :6], W[1, :6], W[2, :6], W[3, :6] = self.q_a, T * self.v_a, c2, c3
-            W[0, 6:], W[1, 6:], W[2, 6:] = self.v_a, (2.0 / T) * c2, (3.0 / T) * c3
+            # Per joint in plain floats (the same IEEE operations, in the same order, as the
+            # array expressions c2 = 3 dq - T (2 v_a + v_b), c3 = -2 dq + T (v_a + v_b);
+            # a third of their cost at one segment per exchange).
+            qa, va = self.q_a.tolist(), self.v_a.tolist()
+            qb, vb = self.q_b.tolist(), self.v_b.tolist()
+            r0, r1, r2, r3 = [0.0] * 12, [0.0] * 12, [0.0] * 12, [0.0] * 12
+            s2, s3 = 2.0 / T, 3.0 / T
+            for j in range(len(qa)):
+                dq = qb[j] - qa[j]
+                c2 = 3.0 * dq - T * (2.0 * va[j] + vb[j])
+                c3 = -2.0 * dq + T * (va[j] + vb[j])
+                r0[j], r1[j], r2[j], r3[j] = qa[j], T * va[j], c2, c3
+                r0[j + 6], r1[j + 6], r2[j + 6] = va[j], s2 * c2, s3 * c3
+            W = np.array((r0, r1, r2, r3))
+        else:
+            W = np.zeros((4, 12))
         object.__setattr__(self, 'W', W)
 
     @property

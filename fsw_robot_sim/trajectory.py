@@ -57,6 +57,7 @@ from fsw_robot_sim import kinematics as kin
 from fsw_robot_sim.description import WELD_POSTURE_Q
 from fsw_robot_sim.errors import ProgramError, SingularityError, UnreachableError
 from fsw_robot_sim.program import Events, Motion, Program
+from launch_scripts.frozen import frozen_new, frozen_replace
 from launch_scripts.paramspec import param
 
 Array = NDArray[np.float64]
@@ -824,7 +825,7 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
     c_target = state.c_target
     if correction_T is not None:
         c = np.asarray(correction_T, dtype=np.float64)
-        if c.shape != (3,) or not np.all(np.isfinite(c)):
+        if c.shape != (3,) or not all(map(math.isfinite, c.tolist())):
             raise ValueError(f'correction_T = {np.asarray(correction_T).tolist()} must be 3 '
                              'finite values [m]')
         c_target = c
@@ -834,15 +835,16 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
     if next_ns < 0:
         next_ns = -(-t_ns // cyc_ns) * cyc_ns
     if t_ns < next_ns:
-        return TrajectoryOutputs(t=t), replace(state, c_target=c_target, next_ns=next_ns)
+        return TrajectoryOutputs(t=t), frozen_replace(state, c_target=c_target, next_ns=next_ns)
     dt = cyc_ns * 1e-9
     new_next = (t_ns // cyc_ns + 1) * cyc_ns
     follow = None
     if q_motor is not None:
         qm = np.asarray(q_motor, dtype=np.float64)
-        if qm.shape != (6,) or not np.all(np.isfinite(qm)):
-            raise ValueError(f'q_motor = {qm.tolist()} must be 6 finite values [rad]')
-        follow = float(np.max(np.abs(state.q_last - qm)))
+        qml = qm.tolist()
+        if qm.shape != (6,) or not all(map(math.isfinite, qml)):
+            raise ValueError(f'q_motor = {qml} must be 6 finite values [rad]')
+        follow = max(abs(a - b) for a, b in zip(state.q_last.tolist(), qml))
 
     # RSI correction: the (delayed) target, clamped in value, then in rate.
     n_delay = params.correction_delay_cycles
@@ -852,7 +854,7 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
         fifo = state.c_fifo[-n_delay:]
         fifo = (np.zeros(3),) * (n_delay - len(fifo)) + fifo + (c_target,)
         c_use, fifo = fifo[0], fifo[1:]
-    if not state.c_applied.any() and not c_use.any():
+    if not any(state.c_applied.tolist()) and not any(c_use.tolist()):
         c_new, c_rate, saturated = state.c_applied, state.c_applied, False
     else:
         c_new, saturated = _limit_correction(params, c_use, state.c_applied, dt)
@@ -895,7 +897,7 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
         p, R, V = X[:3, 3], X[:3, :3], np.zeros(6)
     else:
         q_prog, qd_prog, p, R, quat, V = _sample(planned, seg, tau - seg.t0)
-    moving_c = bool(c_new.any() or c_rate.any())
+    moving_c = any(c_new.tolist()) or any(c_rate.tolist())
     if not moving_c:
         p_cmd = p
         if q_prog is not None:
@@ -919,15 +921,15 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
     assert q_cmd is not None and v_cmd is not None
     if quat is None:
         quat = frames.quat_from_rot(R)
-    out = TrajectoryOutputs(
-        t=t, q_cmd=q_cmd, v_cmd=v_cmd, p_WT_cmd=p_cmd, quat_WT_cmd=quat, p_WT_prog=p,
-        quat_WT_prog=quat, correction_T=c_new, spindle_speed=ev_spindle, force_reference=ev_fref,
-        force_control=ev_fc, segment_index=seg_i,
-        segment_label=seg.label if seg is not None else '', done=done,
-        correction_saturated=saturated, following_error=follow)
-    new_state = TrajectoryState(
-        planned=planned, started=state.started, t_start_ns=t_start_ns, next_ns=new_next,
-        q_last=q_cmd,
-        v_last=v_cmd, c_target=c_target, c_applied=c_new, seg=max(seg_i, 0), fired=fired,
-        n_saturated=state.n_saturated + int(saturated), c_fifo=fifo)
+    out = frozen_new(TrajectoryOutputs, {
+        't': t, 'q_cmd': q_cmd, 'v_cmd': v_cmd, 'p_WT_cmd': p_cmd, 'quat_WT_cmd': quat,
+        'p_WT_prog': p, 'quat_WT_prog': quat, 'correction_T': c_new,
+        'spindle_speed': ev_spindle, 'force_reference': ev_fref, 'force_control': ev_fc,
+        'segment_index': seg_i, 'segment_label': seg.label if seg is not None else '',
+        'done': done, 'correction_saturated': saturated, 'following_error': follow})
+    new_state = frozen_new(TrajectoryState, {
+        'planned': planned, 'started': state.started, 't_start_ns': t_start_ns,
+        'next_ns': new_next, 'q_last': q_cmd, 'v_last': v_cmd, 'c_target': c_target,
+        'c_applied': c_new, 'seg': max(seg_i, 0), 'fired': fired,
+        'n_saturated': state.n_saturated + int(saturated), 'c_fifo': fifo})
     return out, new_state
