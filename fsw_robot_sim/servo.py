@@ -60,7 +60,7 @@ class InterpolatorState:
                 c3 = -2.0 * dq + T * (va[j] + vb[j])
                 r0[j], r1[j], r2[j], r3[j] = qa[j], T * va[j], c2, c3
                 r0[j + 6], r1[j + 6], r2[j + 6] = va[j], s2 * c2, s3 * c3
-            W = np.array((r0, r1, r2, r3))
+            W = np.array(r0 + r1 + r2 + r3).reshape(4, 12)  # faster than from nested rows
         else:
             W = np.zeros((4, 12))
         object.__setattr__(self, 'W', W)

@@ -110,12 +110,22 @@ class _Held:
 
 
 def _newest_before(items: list[_Held], ns: int) -> Any:
-    """Newest value stamped strictly before ``ns``; older ones are dropped from ``items``."""
-    ready = [h for h in items if h.ns < ns]
-    if not ready:
+    """Newest value stamped strictly before ``ns``; older ones are dropped from ``items``.
+
+    ``items`` is in stamp order (appended as sim time advances), so the search runs back from
+    the end and stops at the first one stamped before ``ns``.
+    """
+    i = len(items)
+    while i and items[i - 1].ns >= ns:
+        i -= 1
+    if not i:
         return None
-    best = ready[-1]
-    items[:] = [h for h in items if h.ns >= best.ns]
+    best = items[i - 1]
+    j = i - 1
+    while j and items[j - 1].ns == best.ns:  # same-stamp entries stay, as before
+        j -= 1
+    if j:
+        del items[:j]
     return best.value
 
 
