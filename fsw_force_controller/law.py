@@ -265,33 +265,54 @@ def controller_step(params: ControllerParams, state: ControllerState, *, t: floa
         m, dmp = params.admittance_mass, params.admittance_damping
         vel = (s.vel + dt / m * (r - s.y)) / (1.0 + dt * dmp / m)
         u = s.c + dt * vel
+        pushed = None
     else:
-        u = _rst_u(s, r)
+        u, pushed = _rst_u(s, r)
     v, sat = _limit(params, s.c, u, dt)
     if sat:
         cnt['saturated_cycles'] += 1
-    s = _commit(params, s, r=r, u=u, v=v, dt=dt)
+    s = _commit(params, s, r=r, u=u, v=v, dt=dt, pushed=pushed)
     return _out(s, saturated=sat, stale=False), s
 
 
-def _rst_u(s: ControllerState, r: float) -> float:
+_Pushed = tuple[Array, float, Array, Array]
+_SMA: dict[int, tuple[RST, Array]] = {}
+
+
+def _s_minus_ao(rst: RST) -> Array:
+    """``S − Ao`` zero-padded to the longer of the two, lags 1.. (computed once per RST)."""
+    hit = _SMA.get(id(rst))
+    if hit is None or hit[0] is not rst:
+        n = max(len(rst.S), len(rst.Ao))
+        SmA = np.zeros(n)
+        SmA[:len(rst.S)] += rst.S
+        SmA[:len(rst.Ao)] -= rst.Ao
+        if len(_SMA) >= 16:
+            _SMA.clear()
+        # The entry holds rst, so its id cannot be reused while it exists.
+        hit = _SMA[id(rst)] = (rst, SmA[1:])
+    return hit[1]
+
+
+def _rst_u(s: ControllerState, r: float) -> tuple[float, _Pushed]:
     """Unsaturated RST output with the anti-windup observer ``Ao``:
     ``Ao u = T y_m − R y − (S − Ao) v`` (v: applied past outputs, u: unsaturated past outputs).
+
+    Also returns the pushed reference, model output and measurement histories with the model
+    output ``(rh, ym, mh, yh)``, which :func:`_commit` stores.
     """
     rst = s.rst
     rh = _push(s.rh, r)
     ym = (float(rst.Bm @ rh) - float(rst.Am[1:] @ s.mh[:len(rst.Am) - 1])) / rst.Am[0]
     mh = _push(s.mh, ym)
     yh = _push(s.yh, s.y)
-    n = max(len(rst.S), len(rst.Ao))
-    SmA = np.zeros(n)
-    SmA[:len(rst.S)] += rst.S
-    SmA[:len(rst.Ao)] -= rst.Ao
+    SmA1 = _s_minus_ao(rst)
+    n1 = len(SmA1)
     # Lag-0 terms: S[0] = Ao[0] = 1, so (S - Ao) acts on past v only.
-    v_past = np.concatenate([s.vh, np.zeros(max(0, n - len(s.vh)))])[:n - 1]
+    v_past = s.vh[:n1] if len(s.vh) >= n1 else np.concatenate([s.vh, np.zeros(n1 - len(s.vh))])
     u_past = s.uh[:len(rst.Ao) - 1]
-    rhs = float(rst.T @ mh) - float(rst.R @ yh) - float(SmA[1:] @ v_past)
-    return rhs - float(rst.Ao[1:] @ u_past)
+    rhs = float(rst.T @ mh) - float(rst.R @ yh) - float(SmA1 @ v_past)
+    return rhs - float(rst.Ao[1:] @ u_past), (rh, ym, mh, yh)
 
 
 def _limit(params: ControllerParams, c: float, u: float, dt: float) -> tuple[float, bool]:
@@ -302,15 +323,18 @@ def _limit(params: ControllerParams, c: float, u: float, dt: float) -> tuple[flo
 
 
 def _commit(params: ControllerParams, s: ControllerState, *, r: float, u: float, v: float,
-            dt: float) -> ControllerState:
+            dt: float, pushed: _Pushed | None = None) -> ControllerState:
     rst = s.rst
     if params.law == 'admittance':
         vel = (v - s.c) / dt
         return replace(s, r=r, c=v, vel=vel)
-    rh = _push(s.rh, r)
-    ym = (float(rst.Bm @ rh) - float(rst.Am[1:] @ s.mh[:len(rst.Am) - 1])) / rst.Am[0]
-    return replace(s, r=r, c=v, rh=rh, mh=_push(s.mh, ym), yh=_push(s.yh, s.y),
-                   uh=_push(s.uh, u), vh=_push(s.vh, v))
+    if pushed is None:
+        rh = _push(s.rh, r)
+        ym = (float(rst.Bm @ rh) - float(rst.Am[1:] @ s.mh[:len(rst.Am) - 1])) / rst.Am[0]
+        mh, yh = _push(s.mh, ym), _push(s.yh, s.y)
+    else:  # what _rst_u computed from the same state and reference
+        rh, ym, mh, yh = pushed
+    return replace(s, r=r, c=v, rh=rh, mh=mh, yh=yh, uh=_push(s.uh, u), vh=_push(s.vh, v))
 
 
 def runtime_rst(params: ControllerParams, spec: Any, loop: Any) -> RST:
