@@ -34,7 +34,7 @@ force_controller:
     # time for the force error after a surface step to stay within 5 % of its uncontrolled value [s] float [0.05, 20] [s] [est: 1 mm step gone within 12.5 mm of travel at 500 mm/min]
     disturbance_settling_time: 1.5
     # dominant regulation pair: just meet disturbance_settling_time, or the fastest pair that keeps every margin at every corner of the box and the noise specification [] one of 'spec', 'fastest_robust' [thesis §5.5: robust design]
-    regulation_poles: spec
+    regulation_poles: fastest_robust
     # damping of the dominant regulation poles [1] float [0.3, 2] [1] [est: little overshoot of the disturbance response]
     regulation_damping: 0.9
     # auxiliary real closed-loop pole (z-plane) [1] float [0, 0.95] [1] [lit: Landau 2006, 0.05-0.5 for robustness]

@@ -59,7 +59,7 @@ class DesignSpec:
                                              'of its uncontrolled value',
                                              source='[est: 1 mm step gone within 12.5 mm of '
                                              'travel at 500 mm/min]')
-    regulation_poles: str = param('spec', unit='', choices=('spec', 'fastest_robust'),
+    regulation_poles: str = param('fastest_robust', unit='', choices=('spec', 'fastest_robust'),
                                   desc='dominant regulation pair: just meet '
                                   'disturbance_settling_time, or the fastest pair that keeps '
                                   'every margin at every corner of the box and the noise '

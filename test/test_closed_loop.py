@@ -439,15 +439,18 @@ def test_one_mm_step_is_rejected_within_the_spec_with_the_default_force_limit(st
 
 
 # Measured in closed loop (bench/bench_closed_loop.py; see the report of issue 6), nominal
-# short_weld / short_disturbance with vibration on: the designed RST settles faster after enable
-# (0.52 s vs 1.57 s), overshoots less (2.4 % vs 5.5 %), has a 25x lower steady-state error
-# (0.026 % vs 0.63 %: the naive PI has no roll-off, feeds the 25 Hz vibration into the
-# correction and rides the correction rate limit), keeps the step (seen through the shoulder)
-# to a lower peak (1.3 % vs 2.6 %; with the surface at the tool axis: 14 % vs 19 %, back inside
-# +-5 % after 0.29 s vs 0.50 s) and never saturates. The PI is faster on the tail of the step
-# (5 % of the open-loop error: 1.65 s vs 1.69 s; at the axis 0.87 s vs 1.33 s): the RST
-# regulation poles are placed to just meet disturbance_settling_time (1.5 s) with the margins
-# over the whole uncertainty box, the PI is tuned on the nominal model only.
+# short_weld / short_disturbance with vibration on. The RST's regulation pair is the fastest
+# that keeps every margin at every corner of the box (regulation_poles: fastest_robust,
+# w_reg = 3.98 rad/s, limited by the modulus margin at k_d_lo/c_d_hi/k_r_hi/12 ms); the naive
+# PI is Ziegler-Nichols on the nominal model only (unstable at 7 of the 32 corners). The RST
+# settles faster after enable (0.26 s vs 1.57 s), overshoots less (1.9 % vs 5.5 %), has a 30x
+# lower steady-state error (0.021 % vs 0.63 %: the PI has no roll-off, feeds the 25 Hz
+# vibration into the correction and rides the correction rate limit), keeps the step (seen
+# through the shoulder: a 2.4 s ramp of the surface) to a lower peak (1.06 % vs 2.6 %), stays
+# inside 5 % of the open-loop error after the TCP reaches the step where the PI needs 1.65 s,
+# and never saturates. With the pair that just meets disturbance_settling_time
+# (regulation_poles: spec, w_reg = 3.33 rad/s) the PI was faster on that tail (1.65 s vs
+# 1.69 s): the type-2 RST undershoots by 90 N when the ramp ends, the band is 83 N.
 RST_WINS = ('settling_time', 'overshoot', 'ss_error_rms', 'disturbance_peak')
 # Seen through the 20 mm shoulder the step is a 2.4 s ramp that neither law lets out of the
 # +-5 % band: both settling times are 0 s, so this one is compared as "not worse".
@@ -466,10 +469,9 @@ def test_designed_controller_beats_naive_pi_on_tracking_steady_state_and_step(we
     assert step['robust'].saturated_cycles == 0 < step['pi'].saturated_cycles
 
 
-@pytest.mark.xfail(strict=True, reason='finding (issue 6): the naive PI is faster on the tail of '
-                   'the step (5 % of the open-loop error); not retuned by hand')
 def test_designed_controller_beats_naive_pi_on_every_metric(weld, step):
     table = _table(weld, step)
+    _print(table)
     for k in ALL_METRICS:
         assert table['robust'][k] < table['pi'][k], (k, table)
 
