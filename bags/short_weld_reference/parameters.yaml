@@ -43,6 +43,7 @@ robot_plant:
     integration_step: 0.001
     exchange_period: 0.004
     ipo_period: 0.012
+    coupling: stiffness
     integrator: euler
     model: full
     simplified_model: ''
@@ -57,9 +58,11 @@ robot_plant:
     ft_noise_force: 2.0
     ft_noise_torque: 0.2
     ft_cutoff_hz: 100.0
-    ft_seed: 0
+    ft_seed: 5
     lockstep: true
     real_time_factor: 1.0
+    wait_for_subscribers: 0
+    stop_at: 0.0
 trajectory_generator:
   ros__parameters:
     ipo_period: 0.012
@@ -77,6 +80,7 @@ trajectory_generator:
     min_speed_ratio: 0.1
     allow_weld_slowdown: false
     fourier_check_dt: 0.002
+    correction_delay_cycles: 0
     program: short_weld.yaml
     autostart: true
     start_from: motor_states
@@ -96,6 +100,7 @@ fsw_process:
     waviness_amplitude: 0.0
     waviness_wavelength: 0.1
     shoulder_diameter: 0.02
+    shoulder_averaged_surface: true
     pin_diameter: 0.006
     pin_length: 0.0057
     model: nonlinear
@@ -122,7 +127,8 @@ fsw_process:
     traverse_force_ratio: 0.15
     lateral_force_ratio: 0.05
     friction_coefficient: 0.6
-    speed_smoothing: 0.0005
+    speed_smoothing: 0.001
+    motion_filter_time_constant: 0.25
     ambient_temperature: 293.15
     weld_temperature: 733.15
     heating_time_constant: 1.5
@@ -135,7 +141,7 @@ fsw_process:
     noise_rms: 0.01
     noise_band: [5.0, 100.0]
     noise_components: 16
-    seed: 5
+    seed: 6
     compliance: 5.0e-07
     phase_traverse_speed: 0.0025
     phase_axial_speed: 2.0e-05
@@ -144,9 +150,10 @@ force_controller:
   ros__parameters: {law: robust, force_reference: 7000.0, reference_rate: 10000.0, correction_max: 0.005,
     correction_rate_max: 0.02, force_limit: 12000.0, retract_distance: 0.01, retract_speed: 0.02, stale_cycles: 3,
     admittance_mass: 20000.0, admittance_damping: 1000000.0, rsi_period: 0.004, settling_time: 0.6, overshoot: 0.05,
-    disturbance_settling_time: 1.5, regulation_damping: 0.9, aux_pole: 0.5, ramp_test_rate: 0.0001667,
-    ramp_error_tol: 0.005, noise_frequency: 20.0, noise_gain_max_db: -6.0, gain_margin_min_db: 6.0, phase_margin_min_deg: 45.0,
-    modulus_margin_min: 0.5, monte_carlo_draws: 200, monte_carlo_seed: 6, k_d: 3500000.0, k_d_lo: 1750000.0,
-    k_d_hi: 7000000.0, c_d: 100000.0, c_d_lo: 30000.0, c_d_hi: 300000.0, k_r: 3150000.0, k_r_lo: 1000000.0,
-    k_r_hi: 5000000.0, delay: 0.008, delay_lo: 0.004, delay_hi: 0.012, robot_bandwidth: 9.2, robot_bandwidth_lo: 7.0,
-    robot_bandwidth_hi: 13.0, robot_damping: 0.3, sensor_cutoff: 100.0}
+    disturbance_settling_time: 1.5, regulation_poles: fastest_robust, regulation_damping: 0.9, aux_pole: 0.5,
+    ramp_test_rate: 0.0001667, ramp_error_tol: 0.005, noise_frequency: 20.0, noise_gain_max_db: -6.0,
+    gain_margin_min_db: 6.0, phase_margin_min_deg: 45.0, modulus_margin_min: 0.5, monte_carlo_draws: 200,
+    monte_carlo_seed: 6, k_d: 3500000.0, k_d_lo: 1750000.0, k_d_hi: 7000000.0, c_d: 100000.0, c_d_lo: 30000.0,
+    c_d_hi: 300000.0, k_r: 3150000.0, k_r_lo: 1000000.0, k_r_hi: 5000000.0, delay: 0.008, delay_lo: 0.004,
+    delay_hi: 0.012, robot_bandwidth: 9.2, robot_bandwidth_lo: 7.0, robot_bandwidth_hi: 13.0, robot_damping: 0.3,
+    sensor_cutoff: 100.0}

@@ -7,11 +7,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 10000000000
-    message_count: 12510
+    message_count: 12511
     path: bag.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 12510
+  message_count: 12511
   relative_file_paths:
   - bag.mcap
   ros_distro: jazzy
@@ -203,7 +203,7 @@ rosbag2_bagfile_information:
       type: std_msgs/msg/Float64
       type_description_hash: 
         RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a
-  - message_count: 3
+  - message_count: 4
     topic_metadata:
       name: /fsw/phase
       offered_qos_profiles:
