@@ -41,7 +41,9 @@ class PlantNode(CountingNode):
         self.state = plant_init(self.robot, self.params, np.array(self.params.initial_q))
         self.exchange_ns = int(round(self.params.exchange_period * 1e9))
         self.t_ns = 0
-        self.bad_messages = self.clamped_commands = self.late_steps = 0
+        self.bad_messages = self.clamped_commands = self.late_steps = self.paced_steps = 0
+        self._paced_first: float | None = None   # wall time of the first / last paced step
+        self._paced_last = 0.0
         self._cmd: tuple[int, JointCommand] | None = None
         self._cmd_used = -1
         self._wrench: tuple[int, np.ndarray] | None = None
@@ -155,7 +157,19 @@ class PlantNode(CountingNode):
             self.late_steps += 1
             self._deadline = now
         self._deadline += self._period
+        if self._paced_first is None:
+            self._paced_first = now
+        self._paced_last = now
+        self.paced_steps += 1
         self.advance()
+
+    @property
+    def paced_wall_us(self) -> int:
+        """Wall time [µs] from the first to the last paced (live) step: ``(paced_steps - 1)``
+        exchange periods of sim time went by in it."""
+        if self._paced_first is None:
+            return 0
+        return int(round((self._paced_last - self._paced_first) * 1e6))
 
     def _publish(self, o) -> None:
         stamp = msgconv.ns_to_msg(self.t_ns)

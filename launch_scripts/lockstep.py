@@ -119,7 +119,8 @@ class CountingNode(Node):
         if folder:
             path = Path(folder) / f'{self.get_name()}.json'
             stats = {k: getattr(self, k) for k in ('late_steps', 'bad_messages',
-                                                   'clamped_commands', 'steps')
+                                                   'clamped_commands', 'steps', 'paced_steps',
+                                                   'paced_wall_us')
                      if isinstance(getattr(self, k, None), int)}
             path.write_text(json.dumps({'published': self.published_counts(), 'stats': stats}))
         super().destroy_node()

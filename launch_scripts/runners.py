@@ -327,10 +327,17 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
     if (folder / 'node_stats.json').exists():
         stats = json.loads((folder / 'node_stats.json').read_text())
         summary['node_stats'] = stats
-        late = stats.get('robot_plant', {}).get('late_steps')
+        plant = stats.get('robot_plant', {})
+        late = plant.get('late_steps')
         if late is not None and sim > 0:
             summary['late_plant_steps'] = late
             summary['late_plant_step_share'] = late / max(1.0, sim / 0.004)
+        if plant.get('paced_wall_us') and plant.get('paced_steps', 0) > 1:
+            # Sim time per wall time while the plant was pacing (start-up and shutdown of the
+            # processes excluded): what "holds 1.0x real time" is measured on.
+            exchange = float(sc.params['robot_plant'].get('exchange_period', 0.004))
+            summary['paced_real_time_factor'] = ((plant['paced_steps'] - 1) * exchange
+                                                 / (plant['paced_wall_us'] * 1e-6))
     png = js = None
     if report:
         from launch_scripts.report import write_report

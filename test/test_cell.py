@@ -252,6 +252,12 @@ def test_live_run_one_process_per_node_records_everything_published(tmp_path):
     # Pacing is measured in bench/bench_cell.py; here only that the counter exists.
     assert isinstance(r.summary['late_plant_steps'], int)
     assert r.recorded['/tcp_pose'] >= 2.0 / 0.004
+    # Every paced step published one pose (t = 0 is published before pacing starts), and the
+    # paced real-time factor is computed over those steps only.
+    assert stats['robot_plant']['paced_steps'] == r.recorded['/tcp_pose'] - 1
+    assert r.summary['paced_real_time_factor'] == pytest.approx(
+        (stats['robot_plant']['paced_steps'] - 1) * 0.004
+        / (stats['robot_plant']['paced_wall_us'] * 1e-6))
 
 
 def test_plant_with_the_simplified_model_welds_within_one_percent_of_the_full_model():
