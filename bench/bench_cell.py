@@ -86,6 +86,8 @@ def main() -> None:
                 out['live_late_plant_step_share'] = r.summary.get('late_plant_step_share')
                 # live_rtf above includes the processes' start-up and shutdown.
                 out['live_paced_rtf'] = r.summary.get('paced_real_time_factor')
+                out['live_max_late_ms'] = r.summary.get('node_stats', {}).get(
+                    'robot_plant', {}).get('max_late_us', 0) * 1e-3
     out.update(recorder_cost())
     out['targets'] = {'direct_rtf': 15.0, 'lockstep_rtf': 5.0, 'live_rtf': 1.0,
                       'live_late_share': 0.001, 'recorder_write_us_per_message': 50.0}

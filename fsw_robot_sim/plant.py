@@ -148,6 +148,11 @@ class PlantNodeParams:
                                       desc='live mode: publish t = 0 and start the clock once '
                                       'every output topic has this many matched subscriptions',
                                       source='[est: nothing published before discovery is lost]')
+    wait_for_matches: int = param(0, unit='1', lo=0, hi=10000,
+                                  desc='live mode: and once the output topics have this many '
+                                  'matched subscriptions in total (the live runner passes the '
+                                  'number of subscriptions it sees in the graph)',
+                                  source='[est: every consumer matched before t = 0]')
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,7 @@ class PlantNode(CountingNode):
         self.exchange_ns = int(round(self.params.exchange_period * 1e9))
         self.t_ns = 0
         self.bad_messages = self.clamped_commands = self.late_steps = self.paced_steps = 0
+        self.max_late_us = 0                     # largest lateness of a late step [µs]
         self._paced_first: float | None = None   # wall time of the first / last paced step
         self._paced_last = 0.0
         self._cmd: tuple[int, JointCommand] | None = None
@@ -57,7 +58,8 @@ class PlantNode(CountingNode):
         self.create_subscription(WrenchStamped, '/fsw/wrench', self._on_wrench, qos.SENSOR)
         self.create_subscription(Float64MultiArray, '/fsw/contact_jacobian', self._on_jac,
                                  qos.SENSOR)
-        self._started = self.node_params.lockstep or self.node_params.wait_for_subscribers == 0
+        self._started = self.node_params.lockstep or (self.node_params.wait_for_subscribers == 0
+                                                      and self.node_params.wait_for_matches == 0)
         self._matched_at: float | None = None
         if self._started:
             self.publish_initial()
@@ -132,7 +134,8 @@ class PlantNode(CountingNode):
         if not self._started:
             # Live start: wait until the graph has matched our outputs, then publish t = 0.
             n = self.node_params.wait_for_subscribers
-            if any(p.get_subscription_count() < n for p in self.pub.values()):
+            counts = [p.get_subscription_count() for p in self.pub.values()]
+            if min(counts) < n or sum(counts) < self.node_params.wait_for_matches:
                 self._matched_at = None
                 return
             # A topic with several readers passes at its first match: give the others a moment
@@ -155,6 +158,7 @@ class PlantNode(CountingNode):
             self._deadline = now
         elif now > self._deadline + self._period:
             self.late_steps += 1
+            self.max_late_us = max(self.max_late_us, int((now - self._deadline) * 1e6))
             self._deadline = now
         self._deadline += self._period
         if self._paced_first is None:

@@ -22,6 +22,7 @@ otherwise inert.
 from __future__ import annotations
 
 from collections import defaultdict
+import gc
 import json
 import os
 from pathlib import Path
@@ -120,7 +121,7 @@ class CountingNode(Node):
             path = Path(folder) / f'{self.get_name()}.json'
             stats = {k: getattr(self, k) for k in ('late_steps', 'bad_messages',
                                                    'clamped_commands', 'steps', 'paced_steps',
-                                                   'paced_wall_us')
+                                                   'paced_wall_us', 'max_late_us')
                      if isinstance(getattr(self, k, None), int)}
             path.write_text(json.dumps({'published': self.published_counts(), 'stats': stats}))
         super().destroy_node()
@@ -288,6 +289,11 @@ def run_node(node_class: Callable[[], Node], args: list[str] | None = None, *,
     try:
         with StopFlag() as stop:
             node = node_class()
+            # Everything built so far lives as long as the process: move it out of the
+            # collector's generations so that a full collection during the run walks only what
+            # the run allocates (shorter pauses in the paced steps).
+            gc.collect()
+            gc.freeze()
             executor = make_executor(node.context, 'events' if events else 'single')
             executor.add_node(node)
             while not stop.stopped and node.context.ok():

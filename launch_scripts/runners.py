@@ -193,6 +193,16 @@ def _executable(exe: str) -> list[str]:
         return [path]
 
 
+# Live mode: every node but the time master runs at this niceness (no privilege needed), so that
+# on a loaded machine the plant's wall-clock steps win the CPU when they are due; the others
+# react to its messages and their lateness only delays inputs the stamp rule already tolerates.
+# Measured (bench/bench_cell.py, 25 s of linear_weld, 2 cores): 6-8 late plant steps at 0,
+# 1 at +5.
+LIVE_NICENESS = 5
+PLANT_OUTPUTS = ('/clock', '/joint_states', '/motor_states', '/tcp_pose', '/tcp_pose_nominal',
+                 '/tcp_twist', '/ft_sensor/wrench')
+
+
 def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
              real_time_factor: float = 1.0) -> tuple[dict[str, int], dict[str, int], bool, float]:
     """One process per node, paced to wall clock (see module docstring)."""
@@ -210,11 +220,13 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     logs = folder / 'logs'
     logs.mkdir(exist_ok=True)
 
-    def start(name: str, exe: str, extra: list[str]) -> None:
+    def start(name: str, exe: str, extra: list[str], niceness: int = 0) -> None:
         cmd = _executable(exe) + ['--ros-args', '--params-file', str(params_file), '-p',
                                   'use_sim_time:=true'] + extra
         with open(logs / f'{name}.log', 'wb') as log:
-            procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+            procs[name] = subprocess.Popen(
+                cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                preexec_fn=(lambda: os.nice(niceness)) if niceness else None)
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -226,9 +238,10 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     ex.add_node(watcher)
     interrupted = False
     try:
-        start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}'])
+        start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}'],
+              LIVE_NICENESS)
         for name in ('force_controller', 'fsw_process', 'trajectory_generator'):
-            start(name, EXECUTABLES[name], [])
+            start(name, EXECUTABLES[name], [], LIVE_NICENESS)
         # Wait until every node is up and its outputs are known to the graph (endpoint
         # discovery reaches every participant at about the same time, the recorder included)
         # before the time master starts.
@@ -245,13 +258,18 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
                                    f'; logs in {logs}')
             ex.spin_once(timeout_sec=0.05)
         time.sleep(1.0)  # margin for the last endpoint matches (discovery is asynchronous)
-        # The plant publishes t = 0 and starts the clock once the recorder (and the others)
-        # have matched its outputs: nothing is published into the void.
+        ex.spin_once(timeout_sec=0.05)
+        # The plant publishes t = 0 and starts the clock once every subscription of its outputs
+        # in the graph (recorder, consumers, this watcher's /clock) has matched: nothing is
+        # published into the void and no consumer misses the start.
+        matches = sum(watcher.count_subscribers(t) for t in PLANT_OUTPUTS)
         start('robot_plant', 'robot_plant', ['-p', 'lockstep:=false', '-p',
                                              f'real_time_factor:={float(real_time_factor)}',
                                              '-p', 'wait_for_subscribers:=1',
+                                             '-p', f'wait_for_matches:={matches}',
                                              '-p', f'stop_at:={float(sc.duration)}'])
         bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} live')
+        start_by = time.monotonic() + 30.0
         with StopFlag() as stop:
             while sim[0] < sc.duration and not stop.stopped:
                 ex.spin_once(timeout_sec=0.05)
@@ -259,6 +277,10 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
                 dead = [n for n, p in procs.items() if p.poll() is not None]
                 if dead:
                     raise RuntimeError(f'{dead} exited early; logs in {logs}')
+                if sim[0] == 0.0 and time.monotonic() > start_by:
+                    raise RuntimeError(f'robot_plant did not start the clock within 30 s (it '
+                                       f'waits for {matches} matched subscriptions of its '
+                                       f'outputs); logs in {logs}')
             interrupted = stop.stopped
         bar.close(sim[0])
         # The plant stops by itself at the duration; let the last messages settle so that
