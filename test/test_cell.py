@@ -25,7 +25,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
 from launch_scripts import qos
-from launch_scripts.bags import read_raw, TOPICS
+from launch_scripts.bags import read_decoded, read_raw, TOPICS
 from launch_scripts.direct import DirectCell
 from launch_scripts.lockstep import CountingNode, LockstepRunner
 from launch_scripts.paramspec import load_params_file
@@ -255,6 +255,11 @@ def test_live_run_one_process_per_node_records_everything_published(tmp_path):
     # Every paced step published one pose (t = 0 is published before pacing starts), and the
     # paced real-time factor is computed over those steps only.
     assert stats['robot_plant']['paced_steps'] == r.recorded['/tcp_pose'] - 1
+    # The plant started only once every consumer had matched: the process answered the very
+    # first pose (t = 0), and (nice +5 and a 0.4 s deep history) nearly every one after it.
+    first_wrench = read_decoded(r.bag, ['/fsw/wrench'])['/fsw/wrench'][0][1]
+    assert (first_wrench.header.stamp.sec, first_wrench.header.stamp.nanosec) == (0, 0)
+    assert r.recorded['/fsw/wrench'] >= 0.95 * r.recorded['/tcp_pose']
     assert r.summary['paced_real_time_factor'] == pytest.approx(
         (stats['robot_plant']['paced_steps'] - 1) * 0.004
         / (stats['robot_plant']['paced_wall_us'] * 1e-6))
