@@ -33,9 +33,9 @@ from fsw_force_controller.design import DesignSpec
 from fsw_force_controller.law import (
     controller_init, controller_reset, controller_step, ControllerParams, runtime_rst)
 from fsw_force_controller.loop_model import LoopParams
-from launch_scripts import qos
+from launch_scripts import cdr, qos
 from launch_scripts.lockstep import CountingNode, run_node
-from launch_scripts.msgconv import msg_to_ns, ns_to_msg
+from launch_scripts.msgconv import msg_to_ns
 from launch_scripts.ros_params import declare_params
 
 
@@ -117,12 +117,9 @@ class ForceControllerNode(CountingNode):
                                    throttle_duration_sec=1.0)
         if out.fault:
             self.get_logger().error(f'fault latched: {out.fault}', throttle_duration_sec=1.0)
-        c = Vector3Stamped()
-        c.header.stamp = ns_to_msg(ns)
-        c.header.frame_id = 'tool'
-        c.vector.x, c.vector.y, c.vector.z = (float(v) for v in out.correction_T)
-        self.pub_corr.publish(c)
-        self.pub_state.publish(String(data=json.dumps(
+        # CDR bytes (launch_scripts.cdr): the RSI-cycle streams without message objects.
+        self.pub_corr.publish(cdr.vector3_stamped(ns, 'tool', out.correction_T))
+        self.pub_state.publish(cdr.string(json.dumps(
             {'stamp_ns': ns, 'law': self.params.law, 'enabled': self.enabled,
              **out.to_dict()})))
 

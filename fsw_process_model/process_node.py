@@ -32,7 +32,7 @@ from fsw_process_model.params import ProcessParams
 from fsw_process_model.process import FIRST_STEP_DT, process_init, process_step
 from fsw_process_model.process import rot_from_unit_quat
 from fsw_process_model.workpiece import compensated_depth, plunge_depth
-from launch_scripts import msgconv, qos
+from launch_scripts import cdr, msgconv, qos
 from launch_scripts.lockstep import CountingNode, run_node
 from launch_scripts.ros_params import declare_params
 
@@ -119,19 +119,14 @@ class FswProcessNode(CountingNode):
         self._last_ns = ns
         out, self.state = process_step(self.params, self.state, t=ns * 1e-9, p_WT=p, quat_WT=q,
                                        V_WT=V, spindle_speed=self.spindle_speed, dt=dt)
-        stamp = msgconv.ns_to_msg(ns)
-        w = WrenchStamped()
-        w.header.stamp, w.header.frame_id = stamp, 'tool'
-        f, m = w.wrench.force, w.wrench.torque
-        f.x, f.y, f.z, m.x, m.y, m.z = (float(x) for x in out.F_T_T)
-        self.pub['/fsw/wrench'].publish(w)
+        # The 4 ms streams go out as CDR bytes (launch_scripts.cdr, as the plant's).
+        self.pub['/fsw/wrench'].publish(cdr.wrench_stamped(ns, 'tool', out.F_T_T))
         n = out.n_W
-        self.pub['/fsw/contact_jacobian'].publish(Float64MultiArray(
-            data=[out.k_d, out.c_d, float(n[0]), float(n[1]), float(n[2]), float(ns)]))
-        self.pub['/fsw/plunge_depth'].publish(Float64(data=out.plunge_depth))
-        temp = Temperature(temperature=out.temperature - 273.15, variance=0.0)
-        temp.header.stamp, temp.header.frame_id = stamp, 'tool'
-        self.pub['/fsw/tool_temperature'].publish(temp)
+        self.pub['/fsw/contact_jacobian'].publish(cdr.float64_multi_array(
+            [out.k_d, out.c_d, float(n[0]), float(n[1]), float(n[2]), float(ns)]))
+        self.pub['/fsw/plunge_depth'].publish(cdr.float64(out.plunge_depth))
+        self.pub['/fsw/tool_temperature'].publish(cdr.temperature(
+            ns, 'tool', out.temperature - 273.15, 0.0))
         if out.phase != self._phase:
             self._phase = out.phase
             self.pub['/fsw/phase'].publish(String(data=out.phase))
@@ -150,8 +145,8 @@ class FswProcessNode(CountingNode):
             del self._nominal[k]
         depth, grad = plunge_depth(self.params, pos)
         comp = compensated_depth(self.params, depth, grad, R[:, 2], self._force[ns])
-        self.pub['/fsw/plunge_depth_nominal'].publish(Float64(data=depth))
-        self.pub['/fsw/plunge_depth_compensated'].publish(Float64(data=comp))
+        self.pub['/fsw/plunge_depth_nominal'].publish(cdr.float64(depth))
+        self.pub['/fsw/plunge_depth_compensated'].publish(cdr.float64(comp))
 
 
 def main(args=None) -> None:

@@ -26,7 +26,7 @@ from std_msgs.msg import Float64MultiArray
 from fsw_robot_sim.description import RobotParams
 from fsw_robot_sim.plant import (JointCommand, plant_init, plant_outputs, plant_step,
                                  PlantNodeParams, PlantParams, ProcessWrench)
-from launch_scripts import msgconv, qos
+from launch_scripts import cdr, msgconv, qos
 from launch_scripts.lockstep import CountingNode, run_node
 from launch_scripts.ros_params import declare_params
 
@@ -176,34 +176,19 @@ class PlantNode(CountingNode):
         return int(round((self._paced_last - self._paced_first) * 1e6))
 
     def _publish(self, o) -> None:
-        stamp = msgconv.ns_to_msg(self.t_ns)
-        self.pub['/clock'].publish(ClockMsg(clock=stamp))
-        for topic, (p, e, f) in {'/joint_states': (o.q, o.v, o.tau),
-                                 '/motor_states': (o.theta, o.theta_dot, o.tau_m)}.items():
-            m = JointState(name=list(msgconv.JOINT_NAMES), position=p.tolist(),
-                           velocity=e.tolist(), effort=f.tolist())
-            m.header.stamp = stamp
-            self.pub[topic].publish(m)
-        for topic, p, qt in (('/tcp_pose', o.p_WT, o.quat_WT),
-                             ('/tcp_pose_nominal', o.p_WT_nominal, o.quat_WT_nominal)):
-            m = PoseStamped()
-            m.header.stamp, m.header.frame_id = stamp, 'world'
-            m.pose.position.x, m.pose.position.y, m.pose.position.z = map(float, p)
-            o_ = m.pose.orientation
-            o_.x, o_.y, o_.z, o_.w = map(float, qt)
-            self.pub[topic].publish(m)
-        tw = TwistStamped()
-        tw.header.stamp, tw.header.frame_id = stamp, 'world'
-        V = [float(x) for x in o.V_WT]
-        tw.twist.linear.x, tw.twist.linear.y, tw.twist.linear.z = V[:3]
-        tw.twist.angular.x, tw.twist.angular.y, tw.twist.angular.z = V[3:]
-        self.pub['/tcp_twist'].publish(tw)
-        w = WrenchStamped()
-        w.header.stamp, w.header.frame_id = stamp, 'ft_sensor'
-        F = [float(x) for x in o.F_S_S]
-        w.wrench.force.x, w.wrench.force.y, w.wrench.force.z = F[:3]
-        w.wrench.torque.x, w.wrench.torque.y, w.wrench.torque.z = F[3:]
-        self.pub['/ft_sensor/wrench'].publish(w)
+        # Serialised here (launch_scripts.cdr: the same CDR as rclpy's, zero padding) and
+        # published as bytes: no message objects, ~30 us less per message than publish(msg).
+        ns, pub = self.t_ns, self.pub
+        pub['/clock'].publish(cdr.clock(ns))
+        pub['/joint_states'].publish(cdr.joint_state(ns, '', msgconv.JOINT_NAMES, o.q, o.v,
+                                                     o.tau))
+        pub['/motor_states'].publish(cdr.joint_state(ns, '', msgconv.JOINT_NAMES, o.theta,
+                                                     o.theta_dot, o.tau_m))
+        pub['/tcp_pose'].publish(cdr.pose_stamped(ns, 'world', o.p_WT, o.quat_WT))
+        pub['/tcp_pose_nominal'].publish(cdr.pose_stamped(ns, 'world', o.p_WT_nominal,
+                                                          o.quat_WT_nominal))
+        pub['/tcp_twist'].publish(cdr.twist_stamped(ns, 'world', o.V_WT))
+        pub['/ft_sensor/wrench'].publish(cdr.wrench_stamped(ns, 'ft_sensor', o.F_S_S))
 
 
 def main(args=None) -> None:

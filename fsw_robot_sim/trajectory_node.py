@@ -37,7 +37,7 @@ from fsw_robot_sim.description import load_robot_params
 from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import (check_program, trajectory_init, trajectory_start,
                                       trajectory_step, TrajectoryNodeParams, TrajectoryParams)
-from launch_scripts import msgconv, qos
+from launch_scripts import cdr, msgconv, qos
 from launch_scripts.lockstep import CountingNode, run_node
 from launch_scripts.ros_params import declare_params
 
@@ -149,17 +149,11 @@ class TrajectoryGeneratorNode(CountingNode):
         if out.correction_saturated:
             self.get_logger().warning(f'RSI correction saturated ({self.state.n_saturated} '
                                       'cycles so far)', throttle_duration_sec=1.0)
-        stamp = msgconv.ns_to_msg(t_ns)
-        cmd = JointState(name=list(msgconv.JOINT_NAMES), position=out.q_cmd.tolist(),
-                         velocity=out.v_cmd.tolist())
-        cmd.header.stamp = stamp
-        self.pub_cmd.publish(cmd)
-        pose = PoseStamped()
-        pose.header.stamp, pose.header.frame_id = stamp, 'world'
-        p, o = pose.pose.position, pose.pose.orientation
-        p.x, p.y, p.z = map(float, out.p_WT_prog)
-        o.x, o.y, o.z, o.w = map(float, out.quat_WT_prog)
-        self.pub_prog.publish(pose)
+        # CDR bytes (launch_scripts.cdr): the command streams without message objects.
+        self.pub_cmd.publish(cdr.joint_state(t_ns, '', msgconv.JOINT_NAMES, out.q_cmd,
+                                             out.v_cmd, ()))
+        self.pub_prog.publish(cdr.pose_stamped(t_ns, 'world', out.p_WT_prog,
+                                               out.quat_WT_prog))
         for key, pub in self.pub_ev.items():
             value = getattr(out, key)
             if value is not None:
