@@ -126,3 +126,42 @@ def test_every_topic_type_has_a_case():
     rng = random.Random(0)
     for msgtype, _ in TOPICS.values():
         _case(msgtype, rng)
+
+
+def test_the_bytes_the_nodes_publish_decode_in_rclpy_to_the_values_given():
+    # The nodes publish cdr bytes through rclpy (publish(bytes)): rclpy's own deserialiser
+    # must read them back as the messages they stand for.
+    from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped, WrenchStamped
+    from rclpy.serialization import deserialize_message
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState, Temperature
+    from std_msgs.msg import Float64, Float64MultiArray, String
+
+    ns = 68_004_000_123
+    names = ('a1', 'a2', 'a3', 'a4', 'a5', 'a6')
+    q, v = [0.1 * k for k in range(6)], [-0.2 * k for k in range(6)]
+    js = deserialize_message(cdr.joint_state(ns, '', names, q, v, ()), JointState)
+    assert (js.header.stamp.sec, js.header.stamp.nanosec) == (68, 4_000_123)
+    assert list(js.name) == list(names) and list(js.position) == q
+    assert list(js.velocity) == v and list(js.effort) == []
+    pose = deserialize_message(cdr.pose_stamped(ns, 'world', [1.0, 2.0, 3.0],
+                                                [0.0, 0.6, 0.0, 0.8]), PoseStamped)
+    assert pose.header.frame_id == 'world' and pose.pose.position.z == 3.0
+    assert pose.pose.orientation.y == 0.6 and pose.pose.orientation.w == 0.8
+    F = [1.0, -2.0, -7000.5, 0.25, -0.5, 4.0]
+    w = deserialize_message(cdr.wrench_stamped(ns, 'ft_sensor', F), WrenchStamped)
+    assert w.header.frame_id == 'ft_sensor'
+    assert [w.wrench.force.x, w.wrench.force.y, w.wrench.force.z, w.wrench.torque.x,
+            w.wrench.torque.y, w.wrench.torque.z] == F
+    tw = deserialize_message(cdr.twist_stamped(ns, 'world', F), TwistStamped)
+    assert tw.twist.linear.z == -7000.5 and tw.twist.angular.z == 4.0
+    c = deserialize_message(cdr.vector3_stamped(ns, 'tool', [0.0, 0.0, -1e-3]), Vector3Stamped)
+    assert c.header.frame_id == 'tool' and c.vector.z == -1e-3
+    assert deserialize_message(cdr.clock(ns), Clock).clock.nanosec == 4_000_123
+    t = deserialize_message(cdr.temperature(ns, 'tool', 412.5, 0.0), Temperature)
+    assert t.temperature == 412.5 and t.header.frame_id == 'tool'
+    assert deserialize_message(cdr.float64(0.0059), Float64).data == 0.0059
+    jac = [3.5e6, 1e5, 0.0, 0.0, 1.0, float(ns)]
+    assert list(deserialize_message(cdr.float64_multi_array(jac), Float64MultiArray).data) == jac
+    text = '{"mode": "force", "fault": null}'
+    assert deserialize_message(cdr.string(text), String).data == text
