@@ -33,7 +33,7 @@ force_controller:
     overshoot: 0.05
     # time for the force error after a surface step to stay within 5 % of its uncontrolled value [s] float [0.05, 20] [s] [est: 1 mm step gone within 12.5 mm of travel at 500 mm/min]
     disturbance_settling_time: 1.5
-    # dominant regulation pair: just meet disturbance_settling_time, or the fastest pair that keeps every margin at every corner of the box and the noise specification [] one of 'spec', 'fastest_robust' [thesis §5.5: robust design]
+    # dominant regulation pair: just meet disturbance_settling_time, or the fastest pair that keeps every margin at every corner of the box and the noise specification [] one of 'spec', 'fastest_robust' [est: robust performance: the fastest regulation the uncertainty box allows]
     regulation_poles: fastest_robust
     # damping of the dominant regulation poles [1] float [0.3, 2] [1] [est: little overshoot of the disturbance response]
     regulation_damping: 0.9

@@ -63,7 +63,8 @@ class DesignSpec:
                                   desc='dominant regulation pair: just meet '
                                   'disturbance_settling_time, or the fastest pair that keeps '
                                   'every margin at every corner of the box and the noise '
-                                  'specification', source='[thesis §5.5: robust design]')
+                                  'specification', source='[est: robust performance: the '
+                                  'fastest regulation the uncertainty box allows]')
     regulation_damping: float = param(0.9, unit='1', lo=0.3, hi=2.0, desc='damping of the '
                                       'dominant regulation poles', source='[est: little '
                                       'overshoot of the disturbance response]')
@@ -304,7 +305,10 @@ def regulation_frequency(spec: DesignSpec, loop: LoopParams, *, rel_tol: float =
     cps = discretized_corners(loop, spec.rsi_period)
 
     def violations(w: float) -> list[str]:
-        return robust_violations(spec, loop, w, corner_plants=cps)
+        try:
+            return robust_violations(spec, loop, w, corner_plants=cps)
+        except ValueError as exc:   # no Bezout solution at this w: not a usable design
+            return [f'w_reg = {w:.4g} rad/s: {exc}']
 
     trials = 1
     limit = violations(w_lo)
@@ -313,6 +317,9 @@ def regulation_frequency(spec: DesignSpec, loop: LoopParams, *, rel_tol: float =
         return w_lo, info
     # Bracket: the regulation pair cannot usefully go beyond a tenth of the Nyquist frequency.
     w_cap = 0.1 * math.pi / spec.rsi_period
+    if w_lo >= w_cap:
+        info.update(trials=trials, limited_by=[f'w_reg cap 0.1 Nyquist = {w_cap:.4g} rad/s'])
+        return w_lo, info
     w_hi = w_lo
     while True:
         w_try = min(2.0 * w_hi, w_cap)

@@ -339,7 +339,9 @@ def _commit(params: ControllerParams, s: ControllerState, *, r: float, u: float,
 
 def runtime_rst(params: ControllerParams, spec: Any, loop: Any) -> RST:
     """The RST form of the selected law computed from ``spec`` (DesignSpec) and ``loop``
-    (LoopParams) without the verification (fast: for node start-up)."""
+    (LoopParams) for node start-up: the same controller as ``fsw-cell design`` (with
+    ``regulation_poles: fastest_robust`` its search, ~0.4 s, checks the margins at the 32
+    corners on ~10 trial designs), without the Monte Carlo and the plots."""
     from fsw_force_controller.design import robust_rst, ziegler_nichols_pi
     from fsw_force_controller.loop_model import nominal
     if params.law == 'pi':

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 from dataclasses import dataclass
+import importlib.metadata
 import io
 import itertools
 from pathlib import Path
@@ -95,6 +96,9 @@ _MCAP_MESSAGE = struct.Struct('<BQHIQQ')
 _MCAP_CHUNK_SIZE = 2**20
 
 
+FAST_MCAP_ROSBAGS = '0.11.9'
+
+
 def _fast_mcap_ok(writer: Writer) -> bool:
     """Whether ``writer`` is the uncompressed rosbags MCAP writer ``BagWriter._append`` mirrors."""
     from rosbags.rosbag2.enums import CompressionMode
@@ -104,7 +108,14 @@ def _fast_mcap_ok(writer: Writer) -> bool:
     needs = ((chunk, ('bio', 'msgs', 'message_start_time', 'message_end_time')),
              (st, ('channel_stats', 'message_start_time', 'message_end_time', 'chunks', 'bio')),
              (writer, ('counts', 'min_timestamp', 'max_timestamp')))
-    return (type(st) is McapWriter and writer.compression_mode == CompressionMode.NONE
+    try:
+        version = importlib.metadata.version('rosbags')
+    except importlib.metadata.PackageNotFoundError:
+        return False
+    # The record layout below is read off rosbags 0.11.9 (requirements.lock); another version
+    # takes rosbags' own Writer.write.
+    return (version == FAST_MCAP_ROSBAGS and type(st) is McapWriter
+            and writer.compression_mode == CompressionMode.NONE
             and getattr(st, 'compression', None) == ''
             and all(hasattr(obj, a) for obj, names in needs for a in names))
 
@@ -172,8 +183,11 @@ class BagWriter:
 
     def write(self, topic: str, timestamp_ns: int, raw: bytes) -> None:
         """Append one message (its CDR bytes) received at ``timestamp_ns``."""
+        if self.closed:
+            raise RuntimeError(f'{self.path}: write to {topic} after the bag was closed')
         if self._fast:
-            self._append(self._ids[topic], int(timestamp_ns), raw)
+            self._append(self._ids[topic], int(timestamp_ns),
+                         raw if type(raw) is bytes else bytes(raw))
         else:
             self._writer.write(self._conns[topic], int(timestamp_ns), bytes(raw))
         self.counts[topic] += 1

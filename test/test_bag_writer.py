@@ -38,3 +38,17 @@ def test_fast_append_gives_the_bytes_of_rosbags_writer_across_chunks(tmp_path):
             (tmp_path / 'b' / 'bag' / name).read_bytes(), name
     got = sorted((t, s, r) for t, _, s, r in read_raw(tmp_path / 'a' / 'bag'))
     assert got == sorted(messages)
+
+
+def test_a_buffer_that_is_not_bytes_is_written_as_its_bytes_and_closed_bags_refuse(tmp_path):
+    import numpy as np
+    import pytest
+    raw = np.arange(3, dtype=np.uint32)          # 3 elements, 12 bytes
+    w = BagWriter(tmp_path / 'bag', {'/clock': TOPICS['/clock']})
+    assert w._fast
+    w.write('/clock', 1, raw)                   # a buffer whose len() is not its size
+    w.write('/clock', 2, bytearray(raw.tobytes()))
+    w.close()
+    assert [r for _, _, _, r in read_raw(tmp_path / 'bag')] == [raw.tobytes()] * 2
+    with pytest.raises(RuntimeError, match='bag: write to /clock after the bag was closed'):
+        w.write('/clock', 3, b'1234')

@@ -129,8 +129,11 @@ def test_fastest_robust_regulation_is_verified_and_one_step_faster_breaks_a_requ
     res = design(spec, loop)
     assert res.ok and res.info['w_reg'] == w and res.monte_carlo['unstable'] == 0
     # The node's start-up computation gives the same controller as the design tool.
+    from fsw_force_controller import design as design_module
     from fsw_force_controller.law import runtime_rst
+    design_module._robust_rst.cache_clear()   # computed again, not the cached object
     rst = runtime_rst(ControllerParams(), spec, loop)
+    assert rst is not res.rst
     assert all(np.array_equal(getattr(rst, k), getattr(res.rst, k)) for k in 'RST')
 
 
