@@ -50,10 +50,11 @@ class PlantNode(CountingNode):
         self._wrench: tuple[int, np.ndarray] | None = None
         self._wrench_used = -1
         self._jac: dict[int, np.ndarray] = {}
-        pubs = {'/clock': ClockMsg, '/joint_states': JointState, '/motor_states': JointState,
-                '/tcp_pose': PoseStamped, '/tcp_pose_nominal': PoseStamped,
-                '/tcp_twist': TwistStamped, '/ft_sensor/wrench': WrenchStamped}
-        self.pub = {k: self.create_publisher(t, k, qos.SENSOR) for k, t in pubs.items()}
+        types = {'/clock': ClockMsg, '/joint_states': JointState, '/motor_states': JointState,
+                 '/tcp_pose': PoseStamped, '/tcp_pose_nominal': PoseStamped,
+                 '/tcp_twist': TwistStamped, '/ft_sensor/wrench': WrenchStamped}
+        self.pub = {k: self.create_publisher(types[k], k, qos.SENSOR)
+                    for k in msgconv.PLANT_OUTPUTS}
         self.create_subscription(JointState, '/joint_command', self._on_command, qos.SENSOR)
         self.create_subscription(WrenchStamped, '/fsw/wrench', self._on_wrench, qos.SENSOR)
         self.create_subscription(Float64MultiArray, '/fsw/contact_jacobian', self._on_jac,

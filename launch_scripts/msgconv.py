@@ -14,6 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 JOINT_NAMES = ('a1', 'a2', 'a3', 'a4', 'a5', 'a6')
+# What robot_plant publishes (its node builds its publishers from this; the live runner counts
+# their subscriptions before it starts the plant).
+PLANT_OUTPUTS = ('/clock', '/joint_states', '/motor_states', '/tcp_pose', '/tcp_pose_nominal',
+                 '/tcp_twist', '/ft_sensor/wrench')
 
 
 class BadMessage(ValueError):

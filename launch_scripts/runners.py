@@ -193,14 +193,13 @@ def _executable(exe: str) -> list[str]:
         return [path]
 
 
-# Live mode: every node but the time master runs at this niceness (no privilege needed), so that
-# on a loaded machine the plant's wall-clock steps win the CPU when they are due; the others
-# react to its messages and their lateness only delays inputs the stamp rule already tolerates.
-# Measured (bench/bench_cell.py, 25 s of linear_weld, 2 cores): 6-8 late plant steps at 0,
-# 1 at +5.
+# Live mode: the process, controller and trajectory nodes run at this niceness (raising it needs
+# no privilege), so that on a loaded machine the plant's wall-clock steps win the CPU when they
+# are due; those nodes react to its messages and their lateness only delays inputs the stamp
+# rule already tolerates. The recorder keeps the default priority: its readers are 0.4 s deep
+# (qos.SENSOR) and must not fall behind. Measured (25 s of linear_weld, 2 cores, everything at
+# +5 but the plant): 6-8 late plant steps at 0, 1 at +5.
 LIVE_NICENESS = 5
-PLANT_OUTPUTS = ('/clock', '/joint_states', '/motor_states', '/tcp_pose', '/tcp_pose_nominal',
-                 '/tcp_twist', '/ft_sensor/wrench')
 
 
 def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
@@ -212,6 +211,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     from rosgraph_msgs.msg import Clock
 
     from launch_scripts import qos
+    from launch_scripts.msgconv import PLANT_OUTPUTS
 
     counts_dir = Path(tempfile.mkdtemp(prefix='fsw_counts_'))
     env = dict(os.environ, FSW_CELL_COUNTS_DIR=str(counts_dir))
@@ -224,9 +224,10 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
         cmd = _executable(exe) + ['--ros-args', '--params-file', str(params_file), '-p',
                                   'use_sim_time:=true'] + extra
         with open(logs / f'{name}.log', 'wb') as log:
-            procs[name] = subprocess.Popen(
-                cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                preexec_fn=(lambda: os.nice(niceness)) if niceness else None)
+            procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+        if niceness:
+            pid = procs[name].pid
+            os.setpriority(os.PRIO_PROCESS, pid, os.getpriority(os.PRIO_PROCESS, 0) + niceness)
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -238,8 +239,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     ex.add_node(watcher)
     interrupted = False
     try:
-        start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}'],
-              LIVE_NICENESS)
+        start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}'])
         for name in ('force_controller', 'fsw_process', 'trajectory_generator'):
             start(name, EXECUTABLES[name], [], LIVE_NICENESS)
         # Wait until every node is up and its outputs are known to the graph (endpoint
@@ -262,14 +262,16 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
         # The plant publishes t = 0 and starts the clock once every subscription of its outputs
         # in the graph (recorder, consumers, this watcher's /clock) has matched: nothing is
         # published into the void and no consumer misses the start.
-        matches = sum(watcher.count_subscribers(t) for t in PLANT_OUTPUTS)
+        # (+1: started with use_sim_time, the plant's own TimeSource subscribes /clock too.)
+        matches = sum(watcher.count_subscribers(t) for t in PLANT_OUTPUTS) + 1
         start('robot_plant', 'robot_plant', ['-p', 'lockstep:=false', '-p',
                                              f'real_time_factor:={float(real_time_factor)}',
                                              '-p', 'wait_for_subscribers:=1',
                                              '-p', f'wait_for_matches:={matches}',
                                              '-p', f'stop_at:={float(sc.duration)}'])
         bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} live')
-        start_by = time.monotonic() + 30.0
+        # Matching, the plant's 1 s grace and its first steps, at any real_time_factor.
+        start_by = time.monotonic() + 30.0 + 3 * 0.004 / float(real_time_factor)
         with StopFlag() as stop:
             while sim[0] < sc.duration and not stop.stopped:
                 ex.spin_once(timeout_sec=0.05)
@@ -278,7 +280,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
                 if dead:
                     raise RuntimeError(f'{dead} exited early; logs in {logs}')
                 if sim[0] == 0.0 and time.monotonic() > start_by:
-                    raise RuntimeError(f'robot_plant did not start the clock within 30 s (it '
+                    raise RuntimeError(f'robot_plant did not start the clock in time (it '
                                        f'waits for {matches} matched subscriptions of its '
                                        f'outputs); logs in {logs}')
             interrupted = stop.stopped
