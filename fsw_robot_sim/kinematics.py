@@ -711,12 +711,13 @@ def _solve(A: Array, b: Array) -> Array:
     """``np.linalg.solve(A, b)`` for one (6, 6) system, without its per-call set-up.
 
     The same LAPACK ``gesv`` gufunc ``np.linalg.solve`` calls (so the same bits), minus the
-    argument checks and the ``errstate`` context (~10 µs of a 13 µs call). A singular matrix
-    gives a non-finite result (and numpy's "invalid value" RuntimeWarning), then goes through
+    argument checks (~6 µs of a 12 µs call). A singular matrix gives a non-finite result
+    (silently: ``errstate``, as ``np.linalg.solve`` does it), then goes through
     ``np.linalg.solve`` for its ``LinAlgError``.
     """
     if _SOLVE1 is not None and A.dtype == np.float64 and b.dtype == np.float64:
-        with_nan: Array = _SOLVE1(A, b, signature='dd->d')
+        with np.errstate(invalid='ignore', divide='ignore', over='ignore'):
+            with_nan: Array = _SOLVE1(A, b, signature='dd->d')
         if math.isfinite(float(with_nan.sum())):
             return with_nan
     out: Array = np.linalg.solve(A, b)

@@ -52,6 +52,9 @@ class InterpolatorState:
             # a third of their cost at one segment per exchange).
             qa, va = self.q_a.tolist(), self.v_a.tolist()
             qb, vb = self.q_b.tolist(), self.v_b.tolist()
+            if not len(qa) == len(va) == len(qb) == len(vb) == 6:
+                raise ValueError(f'interpolator segment needs 6 joint values, got q_a '
+                                 f'{len(qa)}, v_a {len(va)}, q_b {len(qb)}, v_b {len(vb)}')
             r0, r1, r2, r3 = [0.0] * 12, [0.0] * 12, [0.0] * 12, [0.0] * 12
             s2, s3 = 2.0 / T, 3.0 / T
             for j in range(len(qa)):

@@ -455,7 +455,11 @@ RST_WINS = ('settling_time', 'overshoot', 'ss_error_rms', 'disturbance_peak')
 # Seen through the 20 mm shoulder the step is a 2.4 s ramp that neither law lets out of the
 # +-5 % band: both settling times are 0 s, so this one is compared as "not worse".
 RST_NOT_WORSE = ('disturbance_settling_time',)
-ALL_METRICS = RST_WINS + ('peak_error', 'disturbance_settling_time_5pct_of_open_loop')
+# Every metric of the table: the rest are the context of the runs (t_on, force_at_enable,
+# t_step, ss_window, open_loop_step_error), and disturbance_settling_time, 0 s for both laws
+# (RST_NOT_WORSE).
+ALL_METRICS = RST_WINS + ('peak_error', 'disturbance_settling_time_5pct_of_open_loop',
+                          'overshoot_of_step', 'ss_error_rms_raw')
 
 
 def test_designed_controller_beats_naive_pi_on_tracking_steady_state_and_step(weld, step):
@@ -472,8 +476,12 @@ def test_designed_controller_beats_naive_pi_on_tracking_steady_state_and_step(we
 def test_designed_controller_beats_naive_pi_on_every_metric(weld, step):
     table = _table(weld, step)
     _print(table)
+    context = {'t_on', 'force_at_enable', 't_step', 'ss_window', 'open_loop_step_error'}
+    assert set(table['robust']) == set(ALL_METRICS) | set(RST_NOT_WORSE) | context
     for k in ALL_METRICS:
         assert table['robust'][k] < table['pi'][k], (k, table)
+    for k in RST_NOT_WORSE:
+        assert table['robust'][k] <= table['pi'][k], (k, table)
 
 
 @pytest.mark.parametrize('case', ['stiffness x0.5', 'stiffness x2', 'one extra RSI cycle'])

@@ -187,3 +187,15 @@ def test_description_of_another_structure_is_refused_naming_the_entry(robot):
     bad = replace(robot, mdh_r=(0.0, 0.1, 0.0, 1.025, 0.0, 0.0))
     with pytest.raises(ValueError, match=r'robot.mdh_r\[1\] = 0.1: must be 0'):
         kin.kinematic_model(bad)
+
+
+def test_fast_6x6_solve_raises_linalg_error_when_singular_even_with_warnings_as_errors():
+    import warnings
+    from fsw_robot_sim.kinematics import _solve
+    A = np.ones((6, 6))
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        with pytest.raises(np.linalg.LinAlgError):
+            _solve(A, np.ones(6))
+        B = np.diag([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+        assert np.array_equal(_solve(B, np.ones(6)), np.linalg.solve(B, np.ones(6)))

@@ -66,3 +66,10 @@ def test_ptp_motion_is_tracked_with_a_documented_error():
           f'{err[-1].max() * 1e6:.2f} urad')
     assert err.max() < 0.015
     assert err[-1].max() < 1e-4
+
+
+def test_a_segment_without_six_joint_values_is_refused_with_the_lengths():
+    from fsw_robot_sim.servo import InterpolatorState
+    six, three = np.zeros(6), np.zeros(3)
+    with pytest.raises(ValueError, match=r'6 joint values, got q_a 6, v_a 6, q_b 3, v_b 6'):
+        InterpolatorState(t_a=0.0, t_b=0.004, q_a=six, v_a=six, q_b=three, v_b=six)
