@@ -30,6 +30,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from launch_scripts.frozen import frozen_new
+
 Array = NDArray[np.float64]
 
 
@@ -166,7 +168,4 @@ def ft_step(m: FtSensorModel, state: FtSensorState, *, F_T_T: Array, R_WS: Array
         y = u
     else:
         y = u
-    # Every field given, no __post_init__: the instance dict directly (half the cost).
-    new = object.__new__(FtSensorState)
-    new.__dict__.update(y=y, seed=state.seed, sample=state.sample + 1)
-    return y, new
+    return y, frozen_new(FtSensorState, {'y': y, 'seed': state.seed, 'sample': state.sample + 1})

@@ -29,7 +29,6 @@ from functools import lru_cache
 import math
 from pathlib import Path
 import sys
-from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,6 +41,7 @@ from fsw_robot_sim.ft_sensor import ft_init, ft_step, FtSensorModel, FtSensorSta
 from fsw_robot_sim.ft_sensor import true_wrench
 from fsw_robot_sim.servo import interpolate, interpolator_hold, interpolator_new_setpoint
 from fsw_robot_sim.servo import InterpolatorState, servo_law, ServoGains, ServoState
+from launch_scripts.frozen import frozen_new
 from launch_scripts.paramspec import param
 
 Array = NDArray[np.float64]
@@ -419,8 +419,8 @@ def _contact(state: PlantState, w: ProcessWrench, coupling: str = 'stiffness') -
     else:
         t0, p0, v0 = min(state.history, key=lambda e: abs(e[0] - w.t))
     n = _check_vec('wrench.n_W', w.n_W, 3)
-    return _frozen(Contact, {'F_T_T': F, 'k_d': k_d, 'c_d': c_d, 'n_W': n / math.sqrt(n @ n),
-                             'p0': p0, 'v0': v0})
+    return frozen_new(Contact, {'F_T_T': F, 'k_d': k_d, 'c_d': c_d, 'n_W': n / math.sqrt(n @ n),
+                                'p0': p0, 'v0': v0})
 
 
 def clamp_command(robot: RobotParams, command: JointCommand, *,
@@ -534,33 +534,18 @@ def plant_step(robot: RobotParams, params: PlantParams, state: PlantState, *,
     R_WS = fm.tool_rotation() @ pm.R_TS if sensor.weighs_payload else None
     y, ft = ft_step(sensor, state.ft, F_T_T=F, R_WS=R_WS, gravity_W=pm.gravity_W, dt=dt)
     history = (state.history + ((k * h, p, V[:3]),))[-_HISTORY:]
-    new = _frozen(PlantState, {'k': k, 'x': x, 'interp': interp,
-                               'servo': ServoState(integral=integral), 'ft': ft,
-                               'last_cmd_t': last_cmd_t, 'wrench': held, 'contact': contact,
-                               'history': history, 'axial': axial})
+    new = frozen_new(PlantState, {'k': k, 'x': x, 'interp': interp,
+                                  'servo': ServoState(integral=integral), 'ft': ft,
+                                  'last_cmd_t': last_cmd_t, 'wrench': held, 'contact': contact,
+                                  'history': history, 'axial': axial})
     th, thd = x[12:18], x[18:24]
     p_n, quat_n = fm.tool_pose_quat(th)
-    out = _frozen(PlantOutputs, {'t': k * h, 'q': q.copy(), 'v': v.copy(), 'tau': fm.S @ x,
-                                 'theta': th.copy(), 'theta_dot': thd.copy(), 'tau_m': tau_m,
-                                 'p_WT': p, 'quat_WT': quat, 'V_WT': V, 'p_WT_nominal': p_n,
-                                 'quat_WT_nominal': quat_n, 'F_S_S': y, 'F_T_T': F,
-                                 'clamped': clamped})
+    out = frozen_new(PlantOutputs, {'t': k * h, 'q': q.copy(), 'v': v.copy(), 'tau': fm.S @ x,
+                                    'theta': th.copy(), 'theta_dot': thd.copy(), 'tau_m': tau_m,
+                                    'p_WT': p, 'quat_WT': quat, 'V_WT': V, 'p_WT_nominal': p_n,
+                                    'quat_WT_nominal': quat_n, 'F_S_S': y, 'F_T_T': F,
+                                    'clamped': clamped})
     return out, new
-
-
-_T = TypeVar('_T')
-
-
-def _frozen(cls: type[_T], values: dict[str, Any]) -> _T:
-    """``cls(**values)`` for a frozen dataclass without ``__post_init__``, every field given.
-
-    Half the cost of the generated ``__init__`` (one ``object.__setattr__`` per field): the
-    two per-exchange objects of ``plant_step`` cost ~5 % of a step that way. The result is the
-    same object (test_plant_fastpath.py compares it with the ``__init__``-built one).
-    """
-    obj: _T = object.__new__(cls)
-    obj.__dict__.update(values)
-    return obj
 
 
 def _run_generic(pm: PlantModel, params: PlantParams, x: Array, integral: Array,

@@ -15,25 +15,28 @@ import dataclasses
 from typing import Any, TypeVar
 
 _T = TypeVar('_T')
-_CHECKED: dict[type, bool] = {}
+_FIELDS: dict[type, frozenset[str] | None] = {}
 
 
-def _plain(cls: type) -> bool:
-    """Whether ``cls`` is a dataclass whose ``__init__`` only stores its fields."""
-    ok = _CHECKED.get(cls)
-    if ok is None:
-        ok = (dataclasses.is_dataclass(cls) and not hasattr(cls, '__post_init__')
-              and not hasattr(cls, '__slots__')
-              and all(f.init for f in dataclasses.fields(cls))
-              and not any(isinstance(f.type, dataclasses.InitVar)
-                          for f in dataclasses.fields(cls)))
-        _CHECKED[cls] = ok
-    return ok
+def _plain(cls: type) -> frozenset[str] | None:
+    """The field names of ``cls`` if it is a dataclass whose ``__init__`` only stores its
+    fields (no ``__post_init__``, no ``__slots__``, every field ``init``), else None."""
+    if cls in _FIELDS:
+        return _FIELDS[cls]
+    names = None
+    if (dataclasses.is_dataclass(cls) and not hasattr(cls, '__post_init__')
+            and not hasattr(cls, '__slots__')
+            and all(f.init for f in dataclasses.fields(cls))):
+        names = frozenset(f.name for f in dataclasses.fields(cls))
+    _FIELDS[cls] = names
+    return names
 
 
 def frozen_new(cls: type[_T], values: dict[str, Any]) -> _T:
-    """``cls(**values)`` with every field given (falls back to ``cls(**values)``)."""
-    if not _plain(cls):
+    """``cls(**values)`` with every field given (falls back to ``cls(**values)``, which also
+    raises the usual ``TypeError`` for a missing or unknown field)."""
+    names = _plain(cls)
+    if names is None or values.keys() != names:
         return cls(**values)
     obj: _T = object.__new__(cls)
     obj.__dict__.update(values)
@@ -43,7 +46,7 @@ def frozen_new(cls: type[_T], values: dict[str, Any]) -> _T:
 def frozen_replace(obj: _T, **changes: Any) -> _T:
     """``dataclasses.replace(obj, **changes)`` (falls back to it for other classes)."""
     cls = type(obj)
-    if not _plain(cls) or not changes.keys() <= obj.__dict__.keys():
+    if _plain(cls) is None or not changes.keys() <= obj.__dict__.keys():
         return dataclasses.replace(obj, **changes)  # type: ignore[type-var]
     new: _T = object.__new__(cls)
     d = new.__dict__
