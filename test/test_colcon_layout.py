@@ -110,7 +110,8 @@ def test_unknown_executable_is_reported_with_the_ones_that_exist(colcon_install)
 
 
 @pytest.mark.parametrize('exe', _entry_points())
-def test_executable_starts_creates_its_node_and_exits_cleanly_on_sigint(colcon_install, exe):
+def test_executable_starts_creates_its_node_and_exits_cleanly_on_sigint(colcon_install, exe,
+                                                                         tmp_path):
     prefix, env = colcon_install
     path = _resolve(env, exe)
     node_name = EXPECTED[exe]
@@ -123,8 +124,10 @@ def test_executable_starts_creates_its_node_and_exits_cleanly_on_sigint(colcon_i
     # A unique node name (remapped as `ros2 run ... --ros-args -r __node:=...` would), so that
     # a node of another graph in the same domain cannot be mistaken for this one.
     node_name = f'{node_name}_{os.getpid()}'
+    # In tmp_path: what a node writes by default (the recorder's bag) stays out of the tree.
     proc = subprocess.Popen([str(path), '--ros-args', '-r', f'__node:={node_name}'], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            cwd=tmp_path)
     ctx = Context()
     rclpy.init(context=ctx)
     watcher = Node('layout_watcher', context=ctx)
