@@ -110,8 +110,8 @@ def test_unknown_executable_is_reported_with_the_ones_that_exist(colcon_install)
 
 
 @pytest.mark.parametrize('exe', _entry_points())
-def test_executable_starts_creates_its_node_and_exits_cleanly_on_sigint(colcon_install, exe,
-                                                                         tmp_path):
+def test_executable_starts_creates_its_node_and_exits_cleanly_on_sigint(
+        colcon_install, exe, tmp_path):
     prefix, env = colcon_install
     path = _resolve(env, exe)
     node_name = EXPECTED[exe]
