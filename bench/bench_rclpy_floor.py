@@ -4,8 +4,9 @@
 DESIGN.md §8 asks the lockstep graph for >= 5x real time. A lockstep exchange period (4 ms of
 sim) publishes every 4 ms topic of DESIGN.md §3 once, each delivered to the bag recorder (raw)
 and to its in-graph consumer(s). This script measures, in one process with the EventsExecutor
-(the lockstep executor), the wall time of one publish of a ``sensor_msgs/JointState`` delivered
-to one deserialising and one raw subscription (the typical fan-out), and of a publish alone;
+(the lockstep executor), the wall time of one publish of a ``sensor_msgs/JointState`` (as a
+message object, and as the CDR bytes the nodes publish) delivered to one deserialising and one
+raw subscription (the typical fan-out), and of a publish alone;
 then it runs the lockstep ``linear_weld`` graph for a few seconds to count messages published per
 exchange period. ``lockstep_floor_rtf`` = period / (messages per period x cost per message): the
 real-time factor the graph could not exceed even if every core took no time at all.
@@ -25,6 +26,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 from launch_scripts.env import apply_defaults
@@ -59,13 +61,16 @@ def message_cost(n: int) -> dict[str, float]:
         pub.publish(msg)
         while got[0] < 2 and time.monotonic() < t_end:
             ex.spin_once(timeout_sec=0.05)
-        got[0] = 0
-        t0 = time.perf_counter()
-        for i in range(n):
-            pub.publish(msg)
-            while got[0] < 2 * (i + 1):
-                ex.spin_once(timeout_sec=1.0)
-        delivered = (time.perf_counter() - t0) / n
+        raw = serialize_message(msg)
+        cost = {}
+        for label, item in (('message', msg), ('bytes', raw)):
+            got[0] = 0
+            t0 = time.perf_counter()
+            for i in range(n):
+                pub.publish(item)
+                while got[0] < 2 * (i + 1):
+                    ex.spin_once(timeout_sec=1.0)
+            cost[label] = (time.perf_counter() - t0) / n
         t0 = time.perf_counter()
         for _ in range(n):
             pub.publish(msg)
@@ -75,7 +80,9 @@ def message_cost(n: int) -> dict[str, float]:
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    return {'publish_and_two_deliveries_us': delivered * 1e6, 'publish_only_us': alone * 1e6}
+    return {'publish_and_two_deliveries_us': cost['message'] * 1e6,
+            'publish_bytes_and_two_deliveries_us': cost['bytes'] * 1e6,
+            'publish_only_us': alone * 1e6}
 
 
 def main() -> None:
@@ -90,7 +97,8 @@ def main() -> None:
                          out=Path(d) / 'run', report=False, progress=False)
     periods = r.sim_time / 0.004
     per_period = sum(r.published.values()) / periods
-    floor_s = per_period * float(out['publish_and_two_deliveries_us']) * 1e-6
+    # The nodes publish CDR bytes (launch_scripts.cdr), so the bytes figure is the floor.
+    floor_s = per_period * float(out['publish_bytes_and_two_deliveries_us']) * 1e-6
     out.update({'lockstep_messages_per_exchange': per_period,
                 'lockstep_floor_rtf': 0.004 / floor_s,
                 'target_lockstep_rtf': 5.0})
