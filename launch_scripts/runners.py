@@ -193,15 +193,6 @@ def _executable(exe: str) -> list[str]:
         return [path]
 
 
-# Live mode: the process, controller and trajectory nodes run at this niceness (raising it needs
-# no privilege), so that on a loaded machine the plant's wall-clock steps win the CPU when they
-# are due; those nodes react to its messages and their lateness only delays inputs the stamp
-# rule already tolerates. The recorder keeps the default priority: its readers are 0.4 s deep
-# (qos.SENSOR) and must not fall behind. Measured (25 s of linear_weld, 2 cores, everything at
-# +5 but the plant): 6-8 late plant steps at 0, 1 at +5.
-LIVE_NICENESS = 5
-
-
 def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
              real_time_factor: float = 1.0) -> tuple[dict[str, int], dict[str, int], bool, float]:
     """One process per node, paced to wall clock (see module docstring)."""
@@ -220,14 +211,11 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     logs = folder / 'logs'
     logs.mkdir(exist_ok=True)
 
-    def start(name: str, exe: str, extra: list[str], niceness: int = 0) -> None:
+    def start(name: str, exe: str, extra: list[str]) -> None:
         cmd = _executable(exe) + ['--ros-args', '--params-file', str(params_file), '-p',
                                   'use_sim_time:=true'] + extra
         with open(logs / f'{name}.log', 'wb') as log:
             procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
-        if niceness:
-            pid = procs[name].pid
-            os.setpriority(os.PRIO_PROCESS, pid, os.getpriority(os.PRIO_PROCESS, 0) + niceness)
 
     ctx = Context()
     rclpy.init(context=ctx)
@@ -241,7 +229,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     try:
         start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}'])
         for name in ('force_controller', 'fsw_process', 'trajectory_generator'):
-            start(name, EXECUTABLES[name], [], LIVE_NICENESS)
+            start(name, EXECUTABLES[name], [])
         # Wait until every node is up and its outputs are known to the graph (endpoint
         # discovery reaches every participant at about the same time, the recorder included)
         # before the time master starts.
