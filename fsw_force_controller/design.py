@@ -39,7 +39,7 @@ from scipy import signal
 from fsw_force_controller.loop_model import (
     corners, delay_cycles, DiscretePlant, discretize, draws, LinearLoopSim, LoopParams, nominal,
     Plant, polyval_q)
-from launch_scripts.paramspec import build, load_params_file, param, specs
+from launch_scripts.paramspec import build, config_file, load_params_file, param, specs
 
 Array = NDArray[np.float64]
 
@@ -707,11 +707,7 @@ def spec_from_dir(config_dir: str | Path, overrides: dict[str, Any] | None = Non
 
 def default_config_dir() -> Path:
     """``config/`` of the source tree, else ``share/fsw_cell/config`` of the install."""
-    here = Path(__file__).resolve().parent.parent / 'config'
-    if (here / 'force_controller.yaml').exists():
-        return here
-    import sys
-    return Path(sys.prefix) / 'share' / 'fsw_cell' / 'config'
+    return config_file('force_controller.yaml').parent
 
 
 def main_design(argv: Sequence[str] | None = None) -> int:

@@ -33,7 +33,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
-import sys
 from typing import Any
 
 import numpy as np
@@ -41,7 +40,7 @@ from numpy.typing import NDArray
 import pinocchio as pin
 
 from fsw_robot_sim import frames
-from launch_scripts.paramspec import load_params, param, specs
+from launch_scripts.paramspec import config_file, load_params, param, specs
 
 Array = NDArray[np.float64]
 
@@ -200,13 +199,7 @@ def _sym_inertia(v: tuple[float, ...] | Array) -> Array:
 
 def config_path() -> Path:
     """Path of the default description: source tree ``config/`` first, then the install."""
-    candidates = [Path(__file__).resolve().parents[1] / 'config' / CONFIG_NAME,
-                  Path(sys.prefix) / 'share' / 'fsw_cell' / 'config' / CONFIG_NAME]
-    for c in candidates:
-        if c.is_file():
-            return c
-    raise FileNotFoundError(f'{CONFIG_NAME} not found; looked in '
-                            + ', '.join(str(c) for c in candidates))
+    return config_file(CONFIG_NAME)
 
 
 def load_robot_params(path: str | Path | None = None) -> RobotParams:

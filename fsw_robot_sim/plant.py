@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 import math
 from pathlib import Path
-import sys
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +41,7 @@ from fsw_robot_sim.ft_sensor import true_wrench
 from fsw_robot_sim.servo import interpolate, interpolator_hold, interpolator_new_setpoint
 from fsw_robot_sim.servo import InterpolatorState, servo_law, ServoGains, ServoState
 from launch_scripts.frozen import frozen_new
-from launch_scripts.paramspec import param
+from launch_scripts.paramspec import config_file, param
 
 Array = NDArray[np.float64]
 _HISTORY = 16
@@ -228,13 +227,7 @@ def simplified_model_path(name: str = '') -> Path:
             raise ValueError(f'simplified_model = {name!r} is not a file; allowed: a file '
                              "written by 'fsw-cell simplify' or '' for the default")
         return p
-    candidates = [Path(__file__).resolve().parents[1] / 'config' / SIMPLIFIED_DEFAULT,
-                  Path(sys.prefix) / 'share' / 'fsw_cell' / 'config' / SIMPLIFIED_DEFAULT]
-    for c in candidates:
-        if c.is_file():
-            return c
-    raise FileNotFoundError(f'{SIMPLIFIED_DEFAULT} not found; looked in '
-                            + ', '.join(str(c) for c in candidates))
+    return config_file(SIMPLIFIED_DEFAULT)
 
 
 @lru_cache(maxsize=4)

@@ -40,7 +40,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
-import sys
 from typing import Any, Mapping
 
 import numpy as np
@@ -49,6 +48,7 @@ import yaml
 
 from fsw_robot_sim import frames
 from fsw_robot_sim.errors import ProgramError
+from launch_scripts.paramspec import config_candidates
 
 Array = NDArray[np.float64]
 
@@ -415,9 +415,8 @@ def program_path(name: str | Path, share_dirs: tuple[Path, ...] = ()) -> Path:
         if not p.is_file():
             raise FileNotFoundError(f'program file {p} does not exist')
         return p
-    candidates = [Path.cwd() / p] + [Path(d) / 'config' / 'programs' / p for d in share_dirs] + [
-        Path(__file__).resolve().parents[1] / 'config' / 'programs' / p,
-        Path(sys.prefix) / 'share' / 'fsw_cell' / 'config' / 'programs' / p]
+    candidates = ([Path.cwd() / p] + [Path(d) / 'config' / 'programs' / p for d in share_dirs]
+                  + config_candidates(Path('programs') / p))
     for c in candidates:
         if c.is_file():
             return c

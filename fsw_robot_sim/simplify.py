@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 from fsw_robot_sim import frames, symbolic
 from fsw_robot_sim.interval import icos, Interval, ipow, isin, subdivide
 from fsw_robot_sim.symbolic import Mono, NDOF, SymbolicModel
-from launch_scripts.paramspec import param
+from launch_scripts.paramspec import config_file as paramspec_config_file, param
 
 Array = NDArray[np.float64]
 FORMAT = 'fsw_cell.simplified_dynamics/1'
@@ -1070,12 +1070,7 @@ def _plot_torques(traj: Trajectory, ta: Mapping[str, Array], path: Path) -> None
 
 def config_file() -> Path:
     """``config/simplification.yaml``: source tree first, then the install."""
-    import sys
-    for c in (Path(__file__).resolve().parents[1] / 'config' / 'simplification.yaml',
-              Path(sys.prefix) / 'share' / 'fsw_cell' / 'config' / 'simplification.yaml'):
-        if c.is_file():
-            return c
-    raise FileNotFoundError('simplification.yaml not found')
+    return paramspec_config_file('simplification.yaml')
 
 
 def _floats(text: str) -> tuple[float, ...]:

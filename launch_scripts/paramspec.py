@@ -45,6 +45,25 @@ _Loader.add_implicit_resolver(
     list('-+0123456789.'))
 
 
+def config_candidates(relative: str | Path) -> list[Path]:
+    """Where a file of the package's ``config/`` can be: the source tree's ``config/`` first,
+    then the installed ``share/fsw_cell/config`` (``relative`` to either)."""
+    import sys
+    return [Path(__file__).resolve().parents[1] / 'config' / relative,
+            Path(sys.prefix) / 'share' / 'fsw_cell' / 'config' / relative]
+
+
+def config_file(relative: str | Path) -> Path:
+    """The first of :func:`config_candidates` that is a file; ``FileNotFoundError`` naming the
+    places looked in otherwise."""
+    candidates = config_candidates(relative)
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise FileNotFoundError(f'{relative} not found; looked in '
+                            + ', '.join(str(c) for c in candidates))
+
+
 def load_yaml(path: str | Path) -> Any:
     """Read a YAML file with params-file number rules (``1e6`` and ``3.0e6`` are floats)."""
     return yaml.load(Path(path).read_text(), Loader=_Loader)
