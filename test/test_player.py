@@ -112,9 +112,11 @@ def test_live_play_paces_by_bag_time_and_rate(tmp_path):
         rclpy.try_shutdown(context=ctx)
     assert proc.returncode == 0, out
     assert [d for d, _ in sink.got] == [float(k) for k in range(60)]
-    # At rate 2 the 1.18 s of bag time cannot arrive in less than 0.59 s (pacing, not speed).
-    span = sink.got[-1][1] - sink.got[0][1]
-    assert span >= 0.59 - 1e-3
+    # At rate 2 the last 30 messages (0.58 s of bag time) cannot arrive in less than 0.29 s
+    # (pacing, not speed). The first ones are left out: DDS may hand the sink the first few in
+    # one burst while its reader finishes matching (seen once in CI: 0.47 s over all 60).
+    span = sink.got[-1][1] - sink.got[30][1]
+    assert span >= 0.29 - 1e-3
     gaps = np.diff([t for _, t in sink.got])
     assert np.median(gaps) > 0.005  # paced in 10 ms steps, not dumped at once
     assert 'median timing error' in out
