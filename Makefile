@@ -57,7 +57,7 @@ $(VENV)/.stamp-uv: $(PY) requirements-bootstrap.txt
 	$(PY) -m pip install -q --disable-pip-version-check --no-compile -r requirements-bootstrap.txt
 	touch $@
 
-$(VENV)/.stamp-deps: $(VENV)/.stamp-uv $(LOCKS)
+$(VENV)/.stamp-deps: $(VENV)/.stamp-uv $(LOCKS) launch_scripts/fsw_cell_env.pth
 	$(UV) pip install -q --python $(PY) --no-deps $(foreach f,$(LOCKS),-r $(f))
 	# Defaults for every Python process of this venv: loopback-only discovery and an ament
 	# index that contains the venv (the wheels set neither).

@@ -15,9 +15,9 @@ EXECUTABLES = {
     'trajectory_generator': 'fsw_robot_sim.trajectory_node:main',
     'fsw_process': 'fsw_process_model.process_node:main',
     'force_controller': 'fsw_force_controller.controller_node:main',
-    'bag_recorder': 'launch_scripts.recorder_node:main',
-    'bag_player': 'launch_scripts.player_node:main',
-    'fsw-cell': 'launch_scripts.cli:main',
+    'bag_recorder': 'launch_scripts.bags.recorder_node:main',
+    'bag_player': 'launch_scripts.bags.player_node:main',
+    'fsw-cell': 'launch_scripts.app.cli:main',
 }
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 import shutil
 
-from launch_scripts.runners import run_scenario
+from launch_scripts.app.run import run_scenario
 
 TOPICS = ['/clock', '/ft_sensor/wrench', '/fsw/force_reference', '/fsw/force_control_enable',
           '/fsw/fault', '/rsi/correction', '/fsw/wrench', '/fsw/plunge_depth', '/fsw/phase']

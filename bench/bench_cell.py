@@ -17,15 +17,16 @@ import time
 
 import numpy as np
 
-from launch_scripts import cdr
-from launch_scripts.bags import BagWriter, TOPICS, TYPESTORE
-from launch_scripts.direct import DirectCell, joint_state, JOINTS
-from launch_scripts.runners import resolve, run_scenario
+from launch_scripts.app.run import resolve, run_scenario
+from launch_scripts.bags.catalogue import TOPICS, TYPESTORE
+from launch_scripts.bags.writer import BagWriter
+from launch_scripts.common import cdr
+from launch_scripts.graph.direct import DirectCell, joint_state, JOINTS
 
 
 def recorder_cost(n: int = 20000) -> dict[str, float]:
     """Cost of writing one raw message into an MCAP bag (BagWriter), and of serialising it
-    (rosbags' serialize_cdr of a message object, and launch_scripts.cdr from arrays)."""
+    (rosbags' serialize_cdr of a message object, and launch_scripts.common.cdr from arrays)."""
     raw = TYPESTORE.serialize_cdr(joint_state(0, [0.1] * 6, [0.2] * 6, [0.3] * 6),
                                   'sensor_msgs/msg/JointState')
     with tempfile.TemporaryDirectory() as d:
@@ -40,7 +41,7 @@ def recorder_cost(n: int = 20000) -> dict[str, float]:
     for _ in range(n):
         TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
     ser_us = (time.perf_counter() - t0) / n * 1e6
-    # What the direct runner does instead: launch_scripts.cdr from the arrays (same bytes).
+    # What the direct runner does instead: launch_scripts.common.cdr from the arrays (same bytes).
     js = cdr.JointStates('', JOINTS)
     q, v, e = np.full(6, 0.1), np.full(6, 0.2), np.full(6, 0.3)
     assert js.pack(0, q, v, e) == bytes(raw)

@@ -23,9 +23,9 @@ from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from std_msgs.msg import Float64
 
-from launch_scripts import qos
-from launch_scripts.bags import read_raw
-from launch_scripts.env import apply_defaults
+from launch_scripts.bags.reader import read_raw
+from launch_scripts.ros import qos
+from launch_scripts.ros.env import apply_defaults
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -46,7 +46,7 @@ def main() -> None:
                              qos.SENSOR)
     ex = EventsExecutor(context=ctx)
     ex.add_node(node)
-    proc = subprocess.Popen([sys.executable, '-m', 'launch_scripts.player_node', '--ros-args',
+    proc = subprocess.Popen([sys.executable, '-m', 'launch_scripts.bags.player_node', '--ros-args',
                              '-p', f'bag:={args.bag}', '-p', f'rate:={args.rate}', '-p',
                              f'topics:=[{args.topic}]', '-p', 'wait_for_subscribers:=1', '-p',
                              'delay:=0.5'], env=dict(os.environ), stdout=subprocess.PIPE,

@@ -29,8 +29,8 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
-from launch_scripts.env import apply_defaults
-from launch_scripts.runners import run_scenario
+from launch_scripts.app.run import run_scenario
+from launch_scripts.ros.env import apply_defaults
 
 
 def message_cost(n: int) -> dict[str, float]:
@@ -97,7 +97,7 @@ def main() -> None:
                          out=Path(d) / 'run', report=False, progress=False)
     periods = r.sim_time / 0.004
     per_period = sum(r.published.values()) / periods
-    # The nodes publish CDR bytes (launch_scripts.cdr), so the bytes figure is the floor.
+    # The nodes publish CDR bytes (launch_scripts.common.cdr), so the bytes figure is the floor.
     floor_s = per_period * float(out['publish_bytes_and_two_deliveries_us']) * 1e-6
     out.update({'lockstep_messages_per_exchange': per_period,
                 'lockstep_floor_rtf': 0.004 / floor_s,

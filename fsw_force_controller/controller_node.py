@@ -33,10 +33,11 @@ from fsw_force_controller.design import DesignSpec
 from fsw_force_controller.law import (
     controller_init, controller_reset, controller_step, ControllerParams, runtime_rst)
 from fsw_force_controller.loop_model import LoopParams
-from launch_scripts import cdr, qos
-from launch_scripts.lockstep import CountingNode, run_node
-from launch_scripts.msgconv import msg_to_ns
-from launch_scripts.ros_params import declare_params
+from launch_scripts.common import cdr
+from launch_scripts.ros import qos
+from launch_scripts.ros.msgconv import msg_to_ns
+from launch_scripts.ros.node import CountingNode, run_node
+from launch_scripts.ros.params import declare_params
 
 
 class ForceControllerNode(CountingNode):
@@ -117,7 +118,7 @@ class ForceControllerNode(CountingNode):
                                    throttle_duration_sec=1.0)
         if out.fault:
             self.get_logger().error(f'fault latched: {out.fault}', throttle_duration_sec=1.0)
-        # CDR bytes (launch_scripts.cdr): the RSI-cycle streams without message objects.
+        # CDR bytes (launch_scripts.common.cdr): the RSI-cycle streams without message objects.
         self.pub_corr.publish(cdr.vector3_stamped(ns, 'tool', out.correction_T))
         self.pub_state.publish(cdr.string(json.dumps(
             {'stamp_ns': ns, 'law': self.params.law, 'enabled': self.enabled,

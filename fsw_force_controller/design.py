@@ -39,7 +39,7 @@ from scipy import signal
 from fsw_force_controller.loop_model import (
     corners, delay_cycles, DiscretePlant, discretize, draws, LinearLoopSim, LoopParams, nominal,
     Plant, polyval_q)
-from launch_scripts.paramspec import build, config_file, load_params_file, param, specs
+from launch_scripts.common.paramspec import build, config_file, load_params_file, param, specs
 
 Array = NDArray[np.float64]
 

@@ -22,8 +22,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fsw_force_controller.design import DesignResult, pi_as_rst, RST
-from launch_scripts.frozen import frozen_new, frozen_replace as replace
-from launch_scripts.paramspec import param
+from launch_scripts.common.frozen import frozen_new, frozen_replace as replace
+from launch_scripts.common.paramspec import param
 
 Array = NDArray[np.float64]
 

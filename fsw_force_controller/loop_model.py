@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
-from launch_scripts.paramspec import build, load_params_file, param, specs
+from launch_scripts.common.paramspec import build, load_params_file, param, specs
 
 Array = NDArray[np.float64]
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from launch_scripts.paramspec import param
+from launch_scripts.common.paramspec import param
 
 RPM = 2.0 * math.pi / 60.0
 MM_PER_MIN = 1.0e-3 / 60.0

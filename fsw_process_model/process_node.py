@@ -32,9 +32,10 @@ from fsw_process_model.params import ProcessParams
 from fsw_process_model.process import FIRST_STEP_DT, process_init, process_step
 from fsw_process_model.process import rot_from_unit_quat
 from fsw_process_model.workpiece import compensated_depth, plunge_depth
-from launch_scripts import cdr, msgconv, qos
-from launch_scripts.lockstep import CountingNode, run_node
-from launch_scripts.ros_params import declare_params
+from launch_scripts.common import cdr
+from launch_scripts.ros import msgconv, qos
+from launch_scripts.ros.node import CountingNode, run_node
+from launch_scripts.ros.params import declare_params
 
 
 class FswProcessNode(CountingNode):
@@ -119,7 +120,7 @@ class FswProcessNode(CountingNode):
         self._last_ns = ns
         out, self.state = process_step(self.params, self.state, t=ns * 1e-9, p_WT=p, quat_WT=q,
                                        V_WT=V, spindle_speed=self.spindle_speed, dt=dt)
-        # The 4 ms streams go out as CDR bytes (launch_scripts.cdr, as the plant's).
+        # The 4 ms streams go out as CDR bytes (launch_scripts.common.cdr, as the plant's).
         self.pub['/fsw/wrench'].publish(cdr.wrench_stamped(ns, 'tool', out.F_T_T))
         n = out.n_W
         self.pub['/fsw/contact_jacobian'].publish(cdr.float64_multi_array(

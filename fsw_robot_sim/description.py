@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 import pinocchio as pin
 
 from fsw_robot_sim import frames
-from launch_scripts.paramspec import config_file, load_params, param, specs
+from launch_scripts.common.paramspec import config_file, load_params, param, specs
 
 Array = NDArray[np.float64]
 
@@ -218,7 +218,7 @@ def load_robot_params(path: str | Path | None = None) -> RobotParams:
     ValueError
         On a value out of range (naming key, value and allowed range).
     """
-    from launch_scripts.paramspec import build, load_params_file
+    from launch_scripts.common.paramspec import build, load_params_file
     p = Path(path) if path is not None else config_path()
     values = load_params_file(p, NODE_NAME)
     names = specs(RobotParams)

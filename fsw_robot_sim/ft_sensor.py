@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from launch_scripts.frozen import frozen_new
+from launch_scripts.common.frozen import frozen_new
 
 Array = NDArray[np.float64]
 

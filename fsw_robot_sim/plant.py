@@ -40,8 +40,8 @@ from fsw_robot_sim.ft_sensor import ft_init, ft_step, FtSensorModel, FtSensorSta
 from fsw_robot_sim.ft_sensor import true_wrench
 from fsw_robot_sim.servo import interpolate, interpolator_hold, interpolator_new_setpoint
 from fsw_robot_sim.servo import InterpolatorState, servo_law, ServoGains, ServoState
-from launch_scripts.frozen import frozen_new
-from launch_scripts.paramspec import config_file, param
+from launch_scripts.common.frozen import frozen_new
+from launch_scripts.common.paramspec import config_file, param
 
 Array = NDArray[np.float64]
 _HISTORY = 16

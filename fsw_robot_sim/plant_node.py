@@ -26,9 +26,10 @@ from std_msgs.msg import Float64MultiArray
 from fsw_robot_sim.description import RobotParams
 from fsw_robot_sim.plant import (JointCommand, plant_init, plant_outputs, plant_step,
                                  PlantNodeParams, PlantParams, ProcessWrench)
-from launch_scripts import cdr, msgconv, qos
-from launch_scripts.lockstep import CountingNode, run_node
-from launch_scripts.ros_params import declare_params
+from launch_scripts.common import cdr
+from launch_scripts.ros import msgconv, qos
+from launch_scripts.ros.node import CountingNode, run_node
+from launch_scripts.ros.params import declare_params
 
 
 class PlantNode(CountingNode):
@@ -177,7 +178,7 @@ class PlantNode(CountingNode):
         return int(round((self._paced_last - self._paced_first) * 1e6))
 
     def _publish(self, o) -> None:
-        # Serialised here (launch_scripts.cdr: the same CDR as rclpy's, zero padding) and
+        # Serialised here (launch_scripts.common.cdr: the same CDR as rclpy's, zero padding) and
         # published as bytes: no message objects, ~30 us less per message than publish(msg).
         ns, pub = self.t_ns, self.pub
         pub['/clock'].publish(cdr.clock(ns))

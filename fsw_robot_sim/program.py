@@ -48,7 +48,7 @@ import yaml
 
 from fsw_robot_sim import frames
 from fsw_robot_sim.errors import ProgramError
-from launch_scripts.paramspec import config_candidates
+from launch_scripts.common.paramspec import config_candidates
 
 Array = NDArray[np.float64]
 

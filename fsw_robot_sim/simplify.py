@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 from fsw_robot_sim import frames, symbolic
 from fsw_robot_sim.interval import icos, Interval, ipow, isin, subdivide
 from fsw_robot_sim.symbolic import Mono, NDOF, SymbolicModel
-from launch_scripts.paramspec import config_file as paramspec_config_file, param
+from launch_scripts.common.paramspec import config_file as paramspec_config_file, param
 
 Array = NDArray[np.float64]
 FORMAT = 'fsw_cell.simplified_dynamics/1'
@@ -763,8 +763,8 @@ def _scenario_trajectory(robot: Any, name: str, axial_force: float, traverse: fl
                          ) -> Trajectory:
     from fsw_robot_sim.program import load_program
     from fsw_robot_sim.trajectory import TrajectoryNodeParams, TrajectoryParams
-    from launch_scripts.paramspec import build_many
-    from launch_scripts.scenario import load_scenario
+    from launch_scripts.common.paramspec import build_many
+    from launch_scripts.graph.scenario import load_scenario
     sc = load_scenario(name)
     tp, _ = build_many((TrajectoryParams, TrajectoryNodeParams),
                        sc.params['trajectory_generator'], where=f'scenario {name}')
@@ -1094,7 +1094,7 @@ def simplify_main(argv: Sequence[str] | None = None) -> int:
     import sys
 
     from fsw_robot_sim.description import load_robot_params
-    from launch_scripts.paramspec import build, load_params_file
+    from launch_scripts.common.paramspec import build, load_params_file
     ap = argparse.ArgumentParser(prog='fsw-cell simplify', description=simplify_main.__doc__)
     ap.add_argument('--domain', default='workspace', choices=['workspace', *SCENARIOS])
     ap.add_argument('--kt', type=float, default=None, help='term threshold k_t')

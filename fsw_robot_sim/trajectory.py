@@ -57,8 +57,8 @@ from fsw_robot_sim import kinematics as kin
 from fsw_robot_sim.description import WELD_POSTURE_Q
 from fsw_robot_sim.errors import ProgramError, SingularityError, UnreachableError
 from fsw_robot_sim.program import Events, Motion, Program
-from launch_scripts.frozen import frozen_new, frozen_replace
-from launch_scripts.paramspec import param
+from launch_scripts.common.frozen import frozen_new, frozen_replace
+from launch_scripts.common.paramspec import param
 
 Array = NDArray[np.float64]
 

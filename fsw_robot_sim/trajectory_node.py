@@ -37,9 +37,10 @@ from fsw_robot_sim.description import load_robot_params
 from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import (check_program, trajectory_init, trajectory_start,
                                       trajectory_step, TrajectoryNodeParams, TrajectoryParams)
-from launch_scripts import cdr, msgconv, qos
-from launch_scripts.lockstep import CountingNode, run_node
-from launch_scripts.ros_params import declare_params
+from launch_scripts.common import cdr
+from launch_scripts.ros import msgconv, qos
+from launch_scripts.ros.node import CountingNode, run_node
+from launch_scripts.ros.params import declare_params
 
 
 def _share_dirs() -> tuple[Path, ...]:
@@ -149,7 +150,7 @@ class TrajectoryGeneratorNode(CountingNode):
         if out.correction_saturated:
             self.get_logger().warning(f'RSI correction saturated ({self.state.n_saturated} '
                                       'cycles so far)', throttle_duration_sec=1.0)
-        # CDR bytes (launch_scripts.cdr): the command streams without message objects.
+        # CDR bytes (launch_scripts.common.cdr): the command streams without message objects.
         self.pub_cmd.publish(cdr.joint_state(t_ns, '', msgconv.JOINT_NAMES, out.q_cmd,
                                              out.v_cmd, ()))
         self.pub_prog.publish(cdr.pose_stamped(t_ns, 'world', out.p_WT_prog,

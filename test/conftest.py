@@ -4,18 +4,51 @@ per test (rclpy's own test style)."""
 from __future__ import annotations
 
 import os
+import weakref
 
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from launch_scripts.env import apply_defaults
+from launch_scripts.ros.env import apply_defaults
 
 # Before any rclpy.init: loopback-only discovery, and one ROS_DOMAIN_ID in 1..101 per pytest
 # process so that parallel runs never see each other.
 apply_defaults()
 os.environ['ROS_DOMAIN_ID'] = str(1 + os.getpid() % 101)
+
+
+_LIVE_NODES: 'weakref.WeakSet[Node]' = weakref.WeakSet()
+_node_init = Node.__init__
+
+
+def _tracked_init(self, *args, **kwargs):
+    _node_init(self, *args, **kwargs)
+    _LIVE_NODES.add(self)
+
+
+Node.__init__ = _tracked_init
+
+
+@pytest.fixture(autouse=True)
+def _destroy_leftover_nodes():
+    """Destroy the nodes a test leaves alive (a failing assertion keeps its frame, and with it
+    the nodes, alive): a leftover transient-local publisher in this process's ROS domain would
+    reach every later test's subscribers."""
+    yield
+    _destroy_nodes()
+
+
+def _destroy_nodes(context=None):
+    for node in list(_LIVE_NODES):
+        if context is None or node.context is context:
+            try:
+                node.destroy_node()
+            except Exception:  # destroyed already
+                pass
+            _LIVE_NODES.discard(node)
 
 
 @pytest.fixture
@@ -26,6 +59,7 @@ def ros_context():
     try:
         yield ctx
     finally:
+        _destroy_nodes(ctx)
         rclpy.try_shutdown(context=ctx)
 
 

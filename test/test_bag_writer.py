@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import random
 
-from launch_scripts.bags import BagWriter, read_raw, TOPICS
+from launch_scripts.bags.catalogue import TOPICS
+from launch_scripts.bags.reader import read_raw
+from launch_scripts.bags.writer import BagWriter
 
 
 def _write(folder, messages, *, fast):

@@ -1,4 +1,4 @@
-"""launch_scripts.cdr gives the bytes of rosbags' ``serialize_cdr`` for every topic type."""
+"""launch_scripts.common.cdr gives the bytes of rosbags' ``serialize_cdr`` for every topic type."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import struct
 import numpy as np
 import pytest
 
-from launch_scripts import cdr
-from launch_scripts.bags import TOPICS, TYPESTORE
+from launch_scripts.bags.catalogue import TOPICS, TYPESTORE
+from launch_scripts.common import cdr
 
 T = TYPESTORE.types
 FRAMES = ['', 'a', 'ab', 'abc', 'tool', 'world', 'ft_sensor', 'base_link_x', 'a_much_longer_frame']

@@ -24,12 +24,14 @@ import pytest
 from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-from launch_scripts import qos
-from launch_scripts.bags import read_decoded, read_raw, TOPICS
-from launch_scripts.direct import DirectCell
-from launch_scripts.lockstep import CountingNode, LockstepRunner
-from launch_scripts.paramspec import load_params_file
-from launch_scripts.runners import resolve, run_scenario
+from launch_scripts.app.run import resolve, run_scenario
+from launch_scripts.bags.catalogue import TOPICS
+from launch_scripts.bags.reader import read_decoded, read_raw
+from launch_scripts.common.paramspec import load_params_file
+from launch_scripts.graph.direct import DirectCell
+from launch_scripts.graph.lockstep import LockstepRunner
+from launch_scripts.ros import qos
+from launch_scripts.ros.node import CountingNode
 
 LOCKSTEP_S = 3.0
 REPO = Path(__file__).resolve().parents[1]
@@ -59,7 +61,7 @@ def test_two_lockstep_runs_with_the_same_seed_give_identical_payloads(runs):
     for topic in a:
         assert a[topic] == b[topic], topic
     # The run reached contact: the tool pushed into the plate with a real force.
-    from launch_scripts.bags import read_decoded
+    from launch_scripts.bags.reader import read_decoded
     forces = [-m.wrench.force.z for _, m in read_decoded(runs['a'].bag, ['/fsw/wrench'])[
         '/fsw/wrench']]
     assert max(forces) > 500.0
@@ -153,9 +155,9 @@ class _Sink(CountingNode):
 
 
 def test_replayed_ft_wrench_drives_force_controller_to_the_recorded_correction(ros_context):
-    from launch_scripts.bags import read_decoded
     from fsw_force_controller.controller_node import ForceControllerNode
-    from launch_scripts.player_node import BagPlayerNode
+    from launch_scripts.bags.player_node import BagPlayerNode
+    from launch_scripts.bags.reader import read_decoded
 
     assert REFERENCE_BAG.exists(), 'reference bag missing: python bags/make_reference_bag.py'
     topics = ['/clock', '/ft_sensor/wrench', '/fsw/force_reference',
@@ -187,7 +189,7 @@ def test_replayed_ft_wrench_drives_force_controller_to_the_recorded_correction(r
 
 
 def _cli(*args, timeout=120):
-    return subprocess.run([sys.executable, '-m', 'launch_scripts.cli', *args],
+    return subprocess.run([sys.executable, '-m', 'launch_scripts.app.cli', *args],
                           capture_output=True, text=True, timeout=timeout,
                           env=dict(os.environ))
 
@@ -206,7 +208,7 @@ def test_truncated_bag_is_refused_by_every_command_naming_the_file(tmp_path, com
 
 def test_sigint_in_the_middle_of_a_run_leaves_a_readable_bag_with_everything(tmp_path):
     out = tmp_path / 'run'
-    proc = subprocess.Popen([sys.executable, '-m', 'launch_scripts.cli', 'run', 'short_weld',
+    proc = subprocess.Popen([sys.executable, '-m', 'launch_scripts.app.cli', 'run', 'short_weld',
                              '--out', str(out), '-q'], env=dict(os.environ),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120.0

@@ -50,9 +50,9 @@ from fsw_robot_sim.description import load_robot_params
 from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import check_program, trajectory_init, trajectory_step
 from fsw_robot_sim.trajectory import TrajectoryParams
-from launch_scripts.direct import DirectCell, NODE_PARAMS
-from launch_scripts.paramspec import build, build_many
-from launch_scripts.runners import resolve
+from launch_scripts.app.run import resolve
+from launch_scripts.common.paramspec import build, build_many
+from launch_scripts.graph.direct import DirectCell, NODE_PARAMS
 
 DT = 0.004                 # exchange period [s]
 LOWPASS_HZ = 5.0           # cut-off of the zero-phase force filter [Hz]

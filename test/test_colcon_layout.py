@@ -77,7 +77,7 @@ def colcon_install(tmp_path_factory):
 def _resolve(env, exe):
     # Resolve in a child process with the install's environment, as `ros2 run` would after
     # sourcing install/setup.bash.
-    code = ('from launch_scripts.ros2run import find_executable; import sys; '
+    code = ('from launch_scripts.ros.ros2run import find_executable; import sys; '
             f'print(find_executable({exe!r}))')
     out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
                          timeout=60, cwd='/')
@@ -101,7 +101,7 @@ def test_colcon_installs_every_existing_executable_under_lib(colcon_install):
 
 def test_unknown_executable_is_reported_with_the_ones_that_exist(colcon_install):
     _, env = colcon_install
-    code = ('from launch_scripts.ros2run import find_executable\n'
+    code = ('from launch_scripts.ros.ros2run import find_executable\n'
             'try:\n    find_executable("no_such_exe")\n'
             'except FileNotFoundError as e:\n    print(e)\n')
     out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,

@@ -20,7 +20,7 @@ from fsw_force_controller.law import (
     controller_init, controller_reset, controller_step, ControllerParams)
 from fsw_force_controller.loop_model import (
     corners, discretize, LinearLoopSim, loop_params_from_dir, LoopParams, nominal, scaled)
-from launch_scripts.paramspec import build, load_params_file, specs
+from launch_scripts.common.paramspec import build, load_params_file, specs
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIG = ROOT / 'config'

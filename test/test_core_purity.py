@@ -33,7 +33,7 @@ def _core_modules() -> list[str]:
 
 def test_there_are_core_modules_to_check():
     mods = _core_modules()
-    assert 'launch_scripts.paramspec' in mods and 'fsw_robot_sim.frames' in mods
+    assert 'launch_scripts.common.paramspec' in mods and 'fsw_robot_sim.frames' in mods
     assert not any(m.endswith('_node') for m in mods)
 
 

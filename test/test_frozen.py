@@ -1,4 +1,4 @@
-"""launch_scripts.frozen builds the same objects as the dataclass __init__ and replace."""
+"""launch_scripts.common.frozen builds the same objects as the dataclass __init__ and replace."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from fsw_force_controller.design import RST
 from fsw_force_controller.law import ControllerOutputs, ControllerState
 from fsw_robot_sim.trajectory import TrajectoryState
-from launch_scripts.frozen import frozen_new, frozen_replace
+from launch_scripts.common.frozen import frozen_new, frozen_replace
 
 
 def _same(a, b) -> bool:
@@ -58,7 +58,7 @@ def test_frozen_helpers_fall_back_for_a_dataclass_with_post_init():
 
 
 def test_trajectory_state_is_a_plain_dataclass_for_the_fast_path():
-    from launch_scripts.frozen import _plain
+    from launch_scripts.common.frozen import _plain
     assert _plain(TrajectoryState) and _plain(ControllerState) and _plain(ControllerOutputs)
 
 

@@ -8,10 +8,11 @@ from conftest import node_kwargs
 import pytest
 from rcl_interfaces.msg import ParameterType
 
-from launch_scripts.lockstep import CountingNode
-from launch_scripts.paramspec import build, dump_params, load_params, load_params_file, param
-from launch_scripts.paramspec import specs
-from launch_scripts.ros_params import declare_params, ParameterError
+from launch_scripts.common.paramspec import build, dump_params, load_params, load_params_file
+from launch_scripts.common.paramspec import param
+from launch_scripts.common.paramspec import specs
+from launch_scripts.ros.node import CountingNode
+from launch_scripts.ros.params import declare_params, ParameterError
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from fsw_robot_sim.dynamics import Contact, flexible_model, FlexibleJointModel
 from fsw_robot_sim.plant import (JointCommand, plant_init, plant_model, plant_outputs,
                                  plant_step, PlantParams, ProcessWrench, quat_from_rot)
 from fsw_robot_sim.servo import interpolate, interpolator_new_setpoint, servo_step, ServoGains
-from launch_scripts.paramspec import build
+from launch_scripts.common.paramspec import build
 
 ROBOT = load_robot_params()
 QUIET = PlantParams(ft_noise_force=0.0, ft_noise_torque=0.0, coupling='stiffness_damping')

@@ -13,9 +13,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from fsw_robot_sim.plant_node import PlantNode
-from launch_scripts import msgconv, qos
-from launch_scripts.lockstep import CountingNode, LockstepRunner, make_executor
-from launch_scripts.ros_params import ParameterError
+from launch_scripts.graph.lockstep import LockstepRunner
+from launch_scripts.ros import msgconv, qos
+from launch_scripts.ros.node import CountingNode, make_executor
+from launch_scripts.ros.params import ParameterError
 
 
 class Probe(CountingNode):

@@ -16,7 +16,7 @@ from fsw_process_model.plunge import causal_rate_step, zero_phase_rate
 from fsw_process_model.process import process_init, process_step, ProcessState, simulate
 from fsw_process_model.synthetic import QUAT_DOWN, weld_motion, WeldProgram
 from fsw_process_model.workpiece import plunge_depth, shoulder_surface_height, surface_height
-from launch_scripts.paramspec import build, load_params, load_params_file, specs
+from launch_scripts.common.paramspec import build, load_params, load_params_file, specs
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'process_aa6061.yaml'

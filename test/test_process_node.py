@@ -15,9 +15,10 @@ from fsw_process_model.params import ProcessParams
 from fsw_process_model.process import simulate
 from fsw_process_model.process_node import FswProcessNode
 from fsw_process_model.synthetic import QUAT_DOWN, weld_motion, WeldProgram
-from launch_scripts import msgconv, qos
-from launch_scripts.lockstep import CountingNode, LockstepRunner
-from launch_scripts.ros_params import ParameterError
+from launch_scripts.graph.lockstep import LockstepRunner
+from launch_scripts.ros import msgconv, qos
+from launch_scripts.ros.node import CountingNode
+from launch_scripts.ros.params import ParameterError
 
 PERIOD_NS = 4_000_000
 PROG = WeldProgram(approach_height=4e-4, plunge_speed=3e-3, dwell=1.5, weld_time=1.2,

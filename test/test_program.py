@@ -13,7 +13,7 @@ import yaml
 from fsw_robot_sim import frames
 from fsw_robot_sim.errors import ProgramError
 from fsw_robot_sim.program import load_program, program_from_mapping, program_path
-from launch_scripts.paramspec import load_params_file
+from launch_scripts.common.paramspec import load_params_file
 
 REPO = Path(__file__).resolve().parents[1]
 PROGRAMS = REPO / 'config' / 'programs'

@@ -21,12 +21,13 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64, String
 import yaml
 
-from launch_scripts import qos
-from launch_scripts.bags import bag_info, check_bag, read_decoded
-from launch_scripts.errors import BagError
-from launch_scripts.lockstep import CountingNode, LockstepRunner
-from launch_scripts.msgconv import ns_to_msg
-from launch_scripts.recorder_node import BagRecorderNode
+from launch_scripts.bags.reader import bag_info, check_bag, read_decoded
+from launch_scripts.bags.recorder_node import BagRecorderNode
+from launch_scripts.common.errors import BagError
+from launch_scripts.graph.lockstep import LockstepRunner
+from launch_scripts.ros import qos
+from launch_scripts.ros.msgconv import ns_to_msg
+from launch_scripts.ros.node import CountingNode
 
 TOPICS = ['/clock', '/fsw/wrench', '/fsw/plunge_depth', '/fsw/phase']
 
@@ -123,7 +124,7 @@ def test_sigint_leaves_a_readable_bag_with_every_message_received(tmp_path):
     out = tmp_path / 'interrupted'
     env = dict(os.environ)
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'launch_scripts.recorder_node', '--ros-args', '-p',
+        [sys.executable, '-m', 'launch_scripts.bags.recorder_node', '--ros-args', '-p',
          f'output:={out}', '-p', 'topics:=[/fsw/plunge_depth]'],
         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = Context()

@@ -15,7 +15,7 @@ from fsw_robot_sim.description import (build_pinocchio_model, config_path, load_
                                        mdh_transform, RobotParams, total_robot_mass,
                                        WELD_POSTURE_Q, X_6T, X_W0)
 from fsw_robot_sim.plant import PlantNodeParams, PlantParams
-from launch_scripts.paramspec import build, load_params_file, specs
+from launch_scripts.common.paramspec import build, load_params_file, specs
 
 
 @pytest.fixture(scope='module')

@@ -17,8 +17,8 @@ import pytest
 from fsw_robot_sim import description, kinematics, plant, simplify, symbolic
 from fsw_robot_sim import trajectory as tg
 from fsw_robot_sim.program import load_program
-from launch_scripts.paramspec import build, build_many, load_params_file, specs
-from launch_scripts.scenario import load_scenario
+from launch_scripts.common.paramspec import build, build_many, load_params_file, specs
+from launch_scripts.graph.scenario import load_scenario
 
 INITIAL_Q = [0.0, 0.3486998, 0.28984244, 0.0, 0.93225409, 0.0]
 

@@ -20,7 +20,7 @@ from fsw_robot_sim.program import load_program, program_from_mapping
 from fsw_robot_sim.trajectory import (check_program, command_period, trajectory_init,
                                       trajectory_start, trajectory_step, TrajectoryNodeParams,
                                       TrajectoryParams)
-from launch_scripts.paramspec import build, load_params_file
+from launch_scripts.common.paramspec import build, load_params_file
 
 REPO = Path(__file__).resolve().parents[1]
 PROGRAMS = REPO / 'config' / 'programs'

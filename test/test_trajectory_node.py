@@ -22,9 +22,10 @@ from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import (check_program, trajectory_init, trajectory_step,
                                       TrajectoryParams)
 from fsw_robot_sim.trajectory_node import TrajectoryGeneratorNode
-from launch_scripts import msgconv, qos
-from launch_scripts.lockstep import CountingNode, LockstepRunner
-from launch_scripts.ros_params import ParameterError
+from launch_scripts.graph.lockstep import LockstepRunner
+from launch_scripts.ros import msgconv, qos
+from launch_scripts.ros.node import CountingNode
+from launch_scripts.ros.params import ParameterError
 
 Q0 = np.array(WELD_POSTURE_Q)
 STEP_NS = 4_000_000

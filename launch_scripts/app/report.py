@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.signal import butter, filtfilt
 
-from launch_scripts.bags import read_decoded
+from launch_scripts.bags.reader import read_decoded
 
 Array = NDArray[np.float64]
 TOPICS = ('/fsw/wrench', '/ft_sensor/wrench', '/fsw/force_reference', '/fsw/plunge_depth',

@@ -3,7 +3,7 @@
 A core declares its parameters as fields of a frozen dataclass, each built with :func:`param`,
 which records the unit, the description, the allowed range and the source tag in the field's
 metadata. The same metadata drives validation of YAML params files (:func:`build`), the ROS 2
-ParameterDescriptors of the nodes (``launch_scripts.ros_params``) and the documentation.
+ParameterDescriptors of the nodes (``launch_scripts.ros.params``) and the documentation.
 
 This module is pure: it imports neither rclpy nor message types.
 

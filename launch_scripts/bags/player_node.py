@@ -21,13 +21,13 @@ from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.signals import SignalHandlerOptions
 
-from launch_scripts import qos
-from launch_scripts.bags import TOPICS
-from launch_scripts.env import apply_defaults, StopFlag
-from launch_scripts.lockstep import CountingNode
-from launch_scripts.msgconv import msg_class
-from launch_scripts.player import build_schedule, groups, parse_remaps, PlayerParams
-from launch_scripts.ros_params import declare_params
+from launch_scripts.bags.catalogue import TOPICS
+from launch_scripts.bags.player import build_schedule, groups, parse_remaps, PlayerParams
+from launch_scripts.ros import qos
+from launch_scripts.ros.env import apply_defaults, StopFlag
+from launch_scripts.ros.msgconv import msg_class
+from launch_scripts.ros.node import CountingNode
+from launch_scripts.ros.params import declare_params
 
 _QOS = {'sensor': qos.SENSOR, 'event': qos.EVENT, 'clock': qos.CLOCK}
 

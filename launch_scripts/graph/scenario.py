@@ -27,8 +27,8 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 
-from launch_scripts.errors import ScenarioError
-from launch_scripts.paramspec import load_params_file, load_yaml
+from launch_scripts.common.errors import ScenarioError
+from launch_scripts.common.paramspec import load_params_file, load_yaml
 
 NODES = ('robot_plant', 'trajectory_generator', 'fsw_process', 'force_controller')
 # Noise generators seeded from the scenario seed: (node, parameter, offset).

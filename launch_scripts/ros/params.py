@@ -1,11 +1,11 @@
 """Declare a node's parameters from core params dataclasses (the one shared wrapper).
 
-Every parameter is declared once, in a core's params dataclass (``launch_scripts.paramspec``);
-this module turns those specs into read-only ROS 2 parameters with ParameterDescriptors
-(description with unit and source, FloatingPointRange / IntegerRange), takes the values given
-by ``--params-file``, ``-p`` or ``parameter_overrides``, and refuses at start-up unknown keys,
-wrong types and out-of-range values with a message naming key, value and allowed range.
-"""
+Every parameter is declared once, in a core's params dataclass
+(``launch_scripts.common.paramspec``); this module turns those specs into read-only ROS 2
+parameters with ParameterDescriptors (description with unit and source, FloatingPointRange /
+IntegerRange), takes the values given by ``--params-file``, ``-p`` or ``parameter_overrides``,
+and refuses at start-up unknown keys, wrong types and out-of-range values with a message naming
+key, value and allowed range."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rcl_interfaces.msg import ParameterType
 from rclpy.node import Node
 
-from launch_scripts.paramspec import build, coerce, ParamSpec, specs
+from launch_scripts.common.paramspec import build, coerce, ParamSpec, specs
 
 _TYPES = {
     'float': ParameterType.PARAMETER_DOUBLE,

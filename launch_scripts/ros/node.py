@@ -1,22 +1,11 @@
-"""Lockstep harness: all nodes in one process, one executor, sim time, deterministic steps.
+"""The node base of every fsw_cell node: counted publishers and subscriptions, ``run_node``.
 
 Every node of the graph is a :class:`CountingNode`: its publishers and subscriptions report to
 a tally shared by all nodes of the same rclpy Context. A publish on topic ``T`` adds the number of
 in-graph subscriptions of ``T`` to the count of pending deliveries; a subscription callback
-that returns removes one. One lockstep step is
-
-1. the time master advances (``advance()``: integrate one exchange period, publish ``/clock``
-   and its outputs);
-2. the executor spins until no delivery is pending — every message published in the step,
-   including those published by callbacks in reaction, has been processed by every in-graph
-   subscriber.
-
-No sleeps: the step ends on explicit counts (DESIGN.md §4). A message lost to a too-shallow
-QoS history shows up as a step that never completes; :meth:`LockstepRunner.step` then raises
-with the per-topic counts instead of hanging.
-
-In live mode (one process per node) the counting costs two integer updates per message and is
-otherwise inert.
+that returns removes one. The lockstep harness (``launch_scripts.graph.lockstep``) ends a step
+when nothing is pending. In live mode (one process per node) the counting costs two integer
+updates per message and is otherwise inert.
 """
 
 from __future__ import annotations
@@ -26,8 +15,7 @@ import gc
 import json
 import os
 from pathlib import Path
-import time
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 import weakref
 
 from rclpy.context import Context
@@ -35,10 +23,6 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
-
-
-class LockstepError(RuntimeError):
-    """A lockstep step or the discovery before it did not complete."""
 
 
 class Tally:
@@ -162,94 +146,6 @@ def make_executor(context: Context, kind: str = 'events') -> Executor:
     raise ValueError(f"executor kind {kind!r} is not 'events' or 'single'")
 
 
-class LockstepRunner:
-    """Run in-process nodes step by step, each step complete before the next (no sleeps).
-
-    Parameters
-    ----------
-    context : rclpy.context.Context
-        The context all ``nodes`` were created in.
-    nodes : iterable of CountingNode
-        The graph; all must be created before the runner.
-    advance : callable
-        Called at the start of each step (the time master's one-exchange-period advance).
-    executor : {'events', 'single'}
-        Executor kind.
-    timeout : float
-        Wall-clock bound [s] on one step or on discovery, after which LockstepError is raised
-        with the unmatched counts. A bound, never a pacing.
-    """
-
-    def __init__(self, context: Context, nodes: Iterable[Node], *, advance: Callable[[], Any],
-                 executor: str = 'events', timeout: float = 10.0) -> None:
-        self.context = context
-        self.nodes = list(nodes)
-        self.advance = advance
-        self.timeout = timeout
-        self.tally = Tally.of(context)
-        self.executor = make_executor(context, executor)
-        for node in self.nodes:
-            if not isinstance(node, CountingNode):
-                raise TypeError(f'node {node.get_name()!r} is not a CountingNode; the lockstep '
-                                'harness cannot see its messages')
-            self.executor.add_node(node)
-        self.steps = 0
-
-    def wait_for_discovery(self) -> None:
-        """Spin until every in-graph publisher is matched with every in-graph subscription."""
-        deadline = time.monotonic() + self.timeout
-        while True:
-            missing = self._unmatched()
-            if not missing:
-                break
-            if time.monotonic() > deadline:
-                raise LockstepError('discovery did not complete: ' + '; '.join(missing))
-            self.executor.spin_once(timeout_sec=0.01)
-        # Messages published before their subscriptions matched (e.g. a node's t = 0 state at
-        # construction) were delivered or lost; process what arrived, then start counting.
-        idle = 0
-        while idle < 3:
-            before = sum(self.tally.processed.values())
-            self.executor.spin_once(timeout_sec=0.01)
-            idle = idle + 1 if sum(self.tally.processed.values()) == before else 0
-        self.tally.reset()
-
-    def _unmatched(self) -> list[str]:
-        out = []
-        for node in self.nodes:
-            for pub in node.publishers:
-                want = len(self.tally.subscriptions.get(pub.topic_name, ()))
-                have = pub.get_subscription_count()
-                if have < want:
-                    out.append(f'{pub.topic_name}: {have}/{want} subscriptions matched')
-        return out
-
-    def spin_until_quiescent(self) -> None:
-        """Process callbacks until no published message awaits an in-graph subscriber."""
-        deadline = time.monotonic() + self.timeout
-        spin = self.executor.spin_once
-        tally = self.tally
-        while tally.pending > 0:
-            spin(timeout_sec=0.05)
-            if tally.pending > 0 and time.monotonic() > deadline:
-                raise LockstepError(f'step {self.steps} did not complete within '
-                                    f'{self.timeout} s; pending deliveries {tally.pending}:\n'
-                                    + tally.report())
-
-    def step(self, n: int = 1) -> None:
-        """Run ``n`` complete steps."""
-        for _ in range(n):
-            self.advance()
-            self.spin_until_quiescent()
-            self.steps += 1
-
-    def shutdown(self) -> None:
-        """Remove the nodes from the executor and shut it down (nodes are not destroyed)."""
-        for node in self.nodes:
-            self.executor.remove_node(node)
-        self.executor.shutdown()
-
-
 def spin(node: Node) -> None:
     """Spin one node with the EventsExecutor (~6x cheaper per callback than rclpy.spin's
     SingleThreadedExecutor, which matters for a node that keeps up with the 4 ms exchange in
@@ -281,7 +177,7 @@ def run_node(node_class: Callable[[], Node], args: list[str] | None = None, *,
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from launch_scripts.env import apply_defaults, StopFlag
+    from launch_scripts.ros.env import apply_defaults, StopFlag
 
     apply_defaults()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)

@@ -20,13 +20,15 @@ from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from launch_scripts import qos
-from launch_scripts.bags import BagWriter, header_stamp_ns, RecorderParams, STAMPED_TYPES, TOPICS
-from launch_scripts.env import apply_defaults, StopFlag
-from launch_scripts.lockstep import CountingNode
-from launch_scripts.msgconv import msg_class
-from launch_scripts.ros_params import declare_params
-from launch_scripts.scenario import default_output
+from launch_scripts.bags.catalogue import header_stamp_ns, STAMPED_TYPES, TOPICS
+from launch_scripts.bags.recorder import RecorderParams
+from launch_scripts.bags.writer import BagWriter
+from launch_scripts.graph.scenario import default_output
+from launch_scripts.ros import qos
+from launch_scripts.ros.env import apply_defaults, StopFlag
+from launch_scripts.ros.msgconv import msg_class
+from launch_scripts.ros.node import CountingNode
+from launch_scripts.ros.params import declare_params
 
 _STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

@@ -8,11 +8,10 @@ trajectory generator answers the clock on its cycle boundaries. Every input othe
 trigger is used only if it is stamped strictly before ``t`` — the same rule the nodes follow —
 so a direct run and a lockstep run give the same numbers.
 
-Messages are serialised (``launch_scripts.cdr``: the bytes rosbags' Jazzy types give) from the
-same numbers the nodes put in theirs, and written to the same kind of bag, so the two runs can
-be compared topic by topic. Nothing is built for a topic that is not written (no writer, or a
-topic left out of it).
-"""
+Messages are serialised (``launch_scripts.common.cdr``: the bytes rosbags' Jazzy types give)
+from the same numbers the nodes put in theirs, and written to the same kind of bag, so the two
+runs can be compared topic by topic. Nothing is built for a topic that is not written (no
+writer, or a topic left out of it)."""
 
 from __future__ import annotations
 
@@ -37,10 +36,11 @@ from fsw_robot_sim.plant import PlantNodeParams, PlantOutputs, PlantParams, Proc
 from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import check_program, trajectory_init, trajectory_step
 from fsw_robot_sim.trajectory import TrajectoryNodeParams, TrajectoryParams, TrajectoryState
-from launch_scripts import cdr
-from launch_scripts.bags import BagWriter, TOPICS, TYPESTORE
-from launch_scripts.paramspec import build_many
-from launch_scripts.scenario import Scenario
+from launch_scripts.bags.catalogue import TOPICS, TYPESTORE
+from launch_scripts.bags.writer import BagWriter
+from launch_scripts.common import cdr
+from launch_scripts.common.paramspec import build_many
+from launch_scripts.graph.scenario import Scenario
 
 NODE_PARAMS: dict[str, tuple[type, ...]] = {
     'robot_plant': (RobotParams, PlantParams, PlantNodeParams),
@@ -376,8 +376,8 @@ def run_direct(sc: Scenario, bag: Path, *, progress: bool = True,
                ) -> tuple[dict[str, int], dict[str, int], bool, float]:
     """Run a scenario directly and write its bag; returns (published, recorded, interrupted,
     sim time) like the other runners (published == recorded by construction here)."""
-    from launch_scripts.env import StopFlag
-    from launch_scripts.runners import Progress
+    from launch_scripts.graph.progress import Progress
+    from launch_scripts.ros.env import StopFlag
 
     writer = BagWriter(Path(bag), {t: TOPICS[t] for t in (topics or TOPICS)})
     cell = DirectCell(sc.params, writer)

@@ -13,8 +13,8 @@ from pathlib import Path
 import struct
 from typing import Sequence
 
-from launch_scripts.bags import read_raw
-from launch_scripts.paramspec import param
+from launch_scripts.bags.reader import read_raw
+from launch_scripts.common.paramspec import param
 
 CLOCK_TYPE = 'rosgraph_msgs/msg/Clock'
 

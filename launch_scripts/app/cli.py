@@ -28,7 +28,7 @@ from typing import Callable, Sequence
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from launch_scripts.runners import run_scenario
+    from launch_scripts.app.run import run_scenario
     result = run_scenario(args.scenario, mode=args.mode, duration=args.duration,
                           overrides=args.param, out=args.out, report=not args.no_report,
                           progress=not args.quiet)
@@ -41,7 +41,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
-    from launch_scripts.runners import play_bag
+    from launch_scripts.app.run import play_bag
     overrides = {'rate': args.rate, 'loop': args.loop, 'start_offset': args.start_offset,
                  'clock_hz': args.clock if args.clock is not None else 0.0,
                  'topics': args.topics or [''], 'remap': args.remap or ['']}
@@ -54,13 +54,13 @@ def _cmd_play(args: argparse.Namespace) -> int:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from launch_scripts.bags import bag_info
+    from launch_scripts.bags.reader import bag_info
     print(bag_info(Path(args.bag)).text())
     return 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from launch_scripts.report import write_report
+    from launch_scripts.app.report import write_report
     summary, png, js = write_report(Path(args.bag), out_dir=args.out)
     print(f'report:  {png}\nsummary: {js}')
     print(json.dumps(summary, indent=2))
@@ -72,7 +72,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         if not args.bag:
             raise ValueError('identify process needs a BAG')
         from fsw_process_model.identify import identify_from_bag
-        from launch_scripts.bags import check_bag
+        from launch_scripts.bags.reader import check_bag
         check_bag(Path(args.bag))  # one clear message (file, offset) for a damaged bag
         result = identify_from_bag(Path(args.bag))
         print(result.table())
@@ -153,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``fsw-cell``."""
-    from launch_scripts.env import apply_defaults
+    from launch_scripts.ros.env import apply_defaults
     apply_defaults()
     parser = build_parser()
     args, rest = parser.parse_known_args(argv)

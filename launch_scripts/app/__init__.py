@@ -1,0 +1,1 @@
+"""app layer of launch_scripts (see docs/architecture.md)."""

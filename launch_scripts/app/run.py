@@ -1,0 +1,138 @@
+"""Run a scenario three ways over the same cores (DESIGN.md §1): direct, lockstep, live.
+
+- ``direct``: the cores wired in plain Python (``launch_scripts.graph.direct``), messages
+  built with rosbags' Jazzy types and written to the bag; no ROS at all.
+- ``lockstep``: every node in this process, one executor, sim time driven by ``robot_plant``;
+  each exchange period completes (every message processed) before the next.
+- ``live``: one OS process per executable, found the way ``ros2 run`` finds them, paced to wall
+  clock by ``robot_plant`` (``real_time_factor``); the bag_recorder is a process of its own.
+
+Every mode writes ``<out>/`` with the rosbag2 MCAP bag (``<out>/bag``), ``parameters.yaml`` (the
+resolved parameters), ``summary.json`` and ``report.png``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+import json
+from pathlib import Path
+import time
+from typing import Any, Sequence
+
+from launch_scripts.graph.scenario import default_output, load_scenario, Scenario
+
+
+@dataclass
+class RunResult:
+    """Where a run went and what it measured."""
+
+    out: Path
+    bag: Path
+    summary: dict[str, Any]
+    summary_json: Path | None
+    report_png: Path | None
+    interrupted: bool
+    sim_time: float
+    wall_time: float
+    published: dict[str, int]
+    recorded: dict[str, int]
+
+
+def resolve(name: str, overrides: Sequence[str] = (), duration: float | None = None
+            ) -> Scenario:
+    """Scenario with command-line overrides, seeds and duration applied."""
+    sc = load_scenario(name).with_overrides(overrides)
+    if duration is not None:
+        if not 0.0 < duration <= 3600.0:
+            raise ValueError(f'--duration {duration} is out of range; allowed (0, 3600] s')
+        sc = Scenario(sc.name, sc.path, sc.description, sc.program, duration, sc.seed, sc.params)
+    return sc
+
+
+def _prepare_out(sc: Scenario, out: str | Path | None) -> Path:
+    folder = Path(out) if out else default_output(sc.name)
+    if (folder / 'bag').exists():
+        raise ValueError(f'{folder / "bag"} exists already; choose another --out')
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / 'parameters.yaml').write_text(sc.params_yaml())
+    return folder
+
+
+def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = None,
+                 overrides: Sequence[str] = (), out: str | Path | None = None,
+                 report: bool = True, progress: bool = True,
+                 real_time_factor: float = 1.0, topics: Sequence[str] | None = None
+                 ) -> RunResult:
+    """Run scenario ``name`` in ``mode`` and write bag, parameters, summary and report."""
+    sc = resolve(name, overrides, duration)
+    if mode not in ('direct', 'lockstep', 'live'):
+        raise ValueError(f"mode {mode!r} is not 'direct', 'lockstep' or 'live'")
+    folder = _prepare_out(sc, out)
+    t0 = time.perf_counter()
+    if mode == 'direct':
+        from launch_scripts.graph.direct import run_direct
+        published, recorded, interrupted, sim = run_direct(sc, folder / 'bag',
+                                                           progress=progress, topics=topics)
+    elif mode == 'lockstep':
+        from launch_scripts.graph.lockstep import run_lockstep
+        published, recorded, interrupted, sim = run_lockstep(sc, folder, progress=progress,
+                                                             topics=topics)
+    else:
+        from launch_scripts.graph.live import run_live
+        published, recorded, interrupted, sim = run_live(sc, folder, progress=progress,
+                                                         real_time_factor=real_time_factor)
+    wall = time.perf_counter() - t0
+    lost = {t: n - recorded.get(t, 0) for t, n in published.items() if n != recorded.get(t, 0)}
+    summary: dict[str, Any] = {'scenario': sc.name, 'mode': mode, 'sim_time': sim,
+                               'wall_time': wall, 'interrupted': interrupted,
+                               'messages_published': sum(published.values()),
+                               'messages_recorded': sum(recorded.values()),
+                               'messages_lost': lost}
+    if (folder / 'node_stats.json').exists():
+        stats = json.loads((folder / 'node_stats.json').read_text())
+        summary['node_stats'] = stats
+        plant = stats.get('robot_plant', {})
+        late = plant.get('late_steps')
+        if late is not None and sim > 0:
+            summary['late_plant_steps'] = late
+            summary['late_plant_step_share'] = late / max(1.0, sim / 0.004)
+        if plant.get('paced_wall_us') and plant.get('paced_steps', 0) > 1:
+            # Sim time per wall time while the plant was pacing (start-up and shutdown of the
+            # processes excluded): what "holds 1.0x real time" is measured on.
+            exchange = float(sc.params['robot_plant'].get('exchange_period', 0.004))
+            summary['paced_real_time_factor'] = ((plant['paced_steps'] - 1) * exchange
+                                                 / (plant['paced_wall_us'] * 1e-6))
+    png = js = None
+    if report:
+        from launch_scripts.app.report import write_report
+        figures, png, js = write_report(folder / 'bag', out_dir=folder,
+                                        real_time_factor=sim / wall if wall > 0 else None)
+        summary.update(figures)
+        js.write_text(json.dumps(summary, indent=2) + '\n')
+    return RunResult(out=folder, bag=folder / 'bag', summary=summary, summary_json=js,
+                     report_png=png, interrupted=interrupted, sim_time=sim, wall_time=wall,
+                     published=published, recorded=recorded)
+
+
+def play_bag(bag: Path, overrides: dict[str, Any]) -> Any:
+    """``fsw-cell play``: a bag_player node in this process, paced by wall clock."""
+    import rclpy
+    from rclpy.context import Context
+
+    from launch_scripts.bags.player_node import BagPlayerNode
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = None
+    try:
+        from rclpy.parameter import Parameter
+        params = [Parameter(k, value=v) for k, v in overrides.items()]
+        node = BagPlayerNode(bag=bag, context=ctx, parameter_overrides=params)
+        try:
+            return node.play()
+        except KeyboardInterrupt:
+            from launch_scripts.bags.player_node import PlayStats
+            return PlayStats([], [])
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=ctx)

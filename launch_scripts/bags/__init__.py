@@ -1,0 +1,1 @@
+"""bags layer of launch_scripts (see docs/architecture.md)."""

@@ -1,0 +1,18 @@
+"""Parameters of the bag_recorder node (pure: no rclpy)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from launch_scripts.common.paramspec import param
+
+
+@dataclass(frozen=True)
+class RecorderParams:
+    """Parameters of the bag_recorder node."""
+
+    output: str = param('', unit='', desc='bag folder to create (empty: bags/runs/<UTC time>_'
+                        'record)', source='[est: rosbag2 default naming]')
+    topics: tuple[str, ...] = param(('',), unit='', size=-1,
+                                    desc="topics to record ('' or empty: every topic of "
+                                    'DESIGN.md §3)', source='[est: record everything]')

@@ -1,0 +1,1 @@
+"""common layer of launch_scripts (see docs/architecture.md)."""

@@ -1,0 +1,1 @@
+"""graph layer of launch_scripts (see docs/architecture.md)."""

@@ -1,0 +1,151 @@
+"""Live mode: one OS process per executable, found the way ``ros2 run`` finds them, paced to
+wall clock by ``robot_plant`` (``real_time_factor``); the bag_recorder is a process of its own."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+from launch_scripts.bags.catalogue import TOPICS
+from launch_scripts.graph.progress import Progress
+from launch_scripts.graph.scenario import Scenario
+from launch_scripts.ros.env import StopFlag
+
+EXECUTABLES = {'robot_plant': 'robot_plant', 'trajectory_generator': 'trajectory_generator',
+               'fsw_process': 'fsw_process', 'force_controller': 'force_controller'}
+
+
+def _executable(exe: str) -> list[str]:
+    """Command for an executable: ros2run resolution (colcon install), else this venv's bin."""
+    from launch_scripts.ros.ros2run import find_executable
+    try:
+        return [str(find_executable(exe))]
+    except FileNotFoundError:
+        path = shutil.which(exe, path=os.pathsep.join([str(Path(sys.executable).parent),
+                                                      os.environ.get('PATH', '')]))
+        if path is None:
+            raise FileNotFoundError(f'executable {exe!r} not found: build with colcon (ros2 '
+                                    'run layout) or `make install`') from None
+        return [path]
+
+
+def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
+             real_time_factor: float = 1.0) -> tuple[dict[str, int], dict[str, int], bool, float]:
+    """One process per node, paced to wall clock (see module docstring)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    from launch_scripts.ros import qos
+    from launch_scripts.ros.msgconv import PLANT_OUTPUTS
+
+    counts_dir = Path(tempfile.mkdtemp(prefix='fsw_counts_'))
+    env = dict(os.environ, FSW_CELL_COUNTS_DIR=str(counts_dir))
+    params_file = folder / 'parameters.yaml'
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    logs = folder / 'logs'
+    logs.mkdir(exist_ok=True)
+
+    def start(name: str, exe: str, extra: list[str]) -> None:
+        cmd = _executable(exe) + ['--ros-args', '--params-file', str(params_file), '-p',
+                                  'use_sim_time:=true'] + extra
+        with open(logs / f'{name}.log', 'wb') as log:
+            procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    watcher = rclpy.create_node('fsw_cell_run', context=ctx)
+    sim = [0.0]
+    watcher.create_subscription(Clock, '/clock', lambda m: sim.__setitem__(
+        0, m.clock.sec + 1e-9 * m.clock.nanosec), qos.CLOCK)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(watcher)
+    interrupted = False
+    try:
+        start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}'])
+        for name in ('force_controller', 'fsw_process', 'trajectory_generator'):
+            start(name, EXECUTABLES[name], [])
+        # Wait until every node is up and its outputs are known to the graph (endpoint
+        # discovery reaches every participant at about the same time, the recorder included)
+        # before the time master starts.
+        deadline = time.monotonic() + 60.0
+        want = {'bag_recorder', 'force_controller', 'fsw_process', 'trajectory_generator'}
+        outputs = ('/rsi/correction', '/force_controller/state', '/fsw/wrench',
+                   '/fsw/contact_jacobian', '/fsw/plunge_depth', '/joint_command',
+                   '/tcp_pose_programmed')
+        while not (want <= set(watcher.get_node_names())
+                   and all(watcher.count_publishers(t) >= 1 for t in outputs)
+                   and watcher.count_subscribers('/rsi/correction') >= 2):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'nodes did not start: {want - set(watcher.get_node_names())}'
+                                   f'; logs in {logs}')
+            ex.spin_once(timeout_sec=0.05)
+        time.sleep(1.0)  # margin for the last endpoint matches (discovery is asynchronous)
+        ex.spin_once(timeout_sec=0.05)
+        # The plant publishes t = 0 and starts the clock once every subscription of its outputs
+        # in the graph (recorder, consumers, this watcher's /clock) has matched: nothing is
+        # published into the void and no consumer misses the start.
+        # (+1: started with use_sim_time, the plant's own TimeSource subscribes /clock too.)
+        matches = sum(watcher.count_subscribers(t) for t in PLANT_OUTPUTS) + 1
+        start('robot_plant', 'robot_plant', ['-p', 'lockstep:=false', '-p',
+                                             f'real_time_factor:={float(real_time_factor)}',
+                                             '-p', 'wait_for_subscribers:=1',
+                                             '-p', f'wait_for_matches:={matches}',
+                                             '-p', f'stop_at:={float(sc.duration)}'])
+        bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} live')
+        # Matching, the plant's 1 s grace and its first steps, at any real_time_factor.
+        start_by = time.monotonic() + 30.0 + 3 * 0.004 / float(real_time_factor)
+        with StopFlag() as stop:
+            while sim[0] < sc.duration and not stop.stopped:
+                ex.spin_once(timeout_sec=0.05)
+                bar.update(sim[0])
+                dead = [n for n, p in procs.items() if p.poll() is not None]
+                if dead:
+                    raise RuntimeError(f'{dead} exited early; logs in {logs}')
+                if sim[0] == 0.0 and time.monotonic() > start_by:
+                    raise RuntimeError(f'robot_plant did not start the clock in time (it '
+                                       f'waits for {matches} matched subscriptions of its '
+                                       f'outputs); logs in {logs}')
+            interrupted = stop.stopped
+        bar.close(sim[0])
+        # The plant stops by itself at the duration; let the last messages settle so that
+        # every node is idle when it is interrupted.
+        time.sleep(1.0)
+    finally:
+        # Producers first, the recorder last, so it receives everything they published.
+        for name in ('robot_plant', 'trajectory_generator', 'fsw_process', 'force_controller',
+                     'bag_recorder'):
+            p = procs.get(name)
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGINT)
+                try:
+                    p.wait(timeout=20.0)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+            if name == 'force_controller':
+                time.sleep(0.5)  # the recorder's last messages are in flight
+        watcher.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    published: dict[str, int] = {}
+    stats: dict[str, dict[str, int]] = {}
+    for f in counts_dir.glob('*.json'):
+        doc = json.loads(f.read_text())
+        stats[f.stem] = doc['stats']
+        if f.stem == 'bag_recorder':
+            continue
+        for topic, n in doc['published'].items():
+            if topic in TOPICS:
+                published[topic] = published.get(topic, 0) + n
+    (folder / 'node_stats.json').write_text(json.dumps(stats, indent=2) + '\n')
+    shutil.rmtree(counts_dir, ignore_errors=True)
+    from launch_scripts.bags.reader import bag_info
+    recorded = {t.name: t.count for t in bag_info(folder / 'bag').topics}
+    return published, recorded, interrupted, sim[0]

@@ -1,0 +1,1 @@
+"""ros layer of launch_scripts (see docs/architecture.md)."""
