@@ -28,7 +28,7 @@ from launch_scripts.app.run import resolve, run_scenario
 from launch_scripts.bags.catalogue import TOPICS
 from launch_scripts.bags.reader import read_decoded, read_raw
 from launch_scripts.common.paramspec import load_params_file
-from launch_scripts.graph.direct import DirectCell
+from launch_scripts.graph.direct import DirectGraph
 from launch_scripts.graph.lockstep import LockstepRunner
 from launch_scripts.ros import qos
 from launch_scripts.ros.node import CountingNode
@@ -107,15 +107,16 @@ def test_bag_decodes_with_rosbags_and_mcap_and_report_exists(runs):
 
 
 def _weld_metrics(params, *, steps):
-    cell = DirectCell(params)
+    cell = DirectGraph(params)
+    ctrl, proc = cell.block('force_controller'), cell.block('fsw_process')
     cell.start()
     force, depth, t = [], [], []
     for _ in range(steps):
         cell.step()
-        if cell.ctrl_enabled:
+        if ctrl.enabled:
             t.append(cell.t_ns * 1e-9)
-            force.append(cell.last_axial_force)
-            depth.append(cell.last_plunge_depth)
+            force.append(proc.last_axial_force)
+            depth.append(proc.last_plunge_depth)
     return np.array(t), np.array(force), np.array(depth)
 
 

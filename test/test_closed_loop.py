@@ -1,9 +1,9 @@
-"""Issue 6 closed-loop acceptance of the force controller on the whole simulated cell.
+"""Closed-loop acceptance of the force controller on the whole simulated cell.
 
-The four cores run wired as the ROS graph wires them (``launch_scripts.direct.DirectCell``) on
-``short_weld`` (60 mm at 500 mm/min, 7 kN force control from ~7.9 s) and ``short_disturbance``
+The four cores run wired as the ROS graph wires them (``launch_scripts.graph.direct.DirectGraph``)
+on ``short_weld`` (60 mm at 500 mm/min, 7 kN force control from ~7.9 s) and ``short_disturbance``
 (100 mm with a 1 mm surface step 40 mm into the weld). Every figure is computed from the true
-process axial force ``F`` (``cell.last_axial_force``, one sample per 4 ms exchange).
+process axial force ``F`` (the process block's ``last_axial_force``, one sample per 4 ms exchange).
 
 Definitions (the acceptance metrics; ``bench/bench_closed_loop.py`` prints them as JSON):
 
@@ -52,7 +52,8 @@ from fsw_robot_sim.trajectory import check_program, trajectory_init, trajectory_
 from fsw_robot_sim.trajectory import TrajectoryParams
 from launch_scripts.app.run import resolve
 from launch_scripts.common.paramspec import build, build_many
-from launch_scripts.graph.direct import DirectCell, NODE_PARAMS
+from launch_scripts.graph.description import CELL
+from launch_scripts.graph.direct import DirectGraph
 
 DT = 0.004                 # exchange period [s]
 LOWPASS_HZ = 5.0           # cut-off of the zero-phase force filter [Hz]
@@ -69,7 +70,7 @@ Array = np.ndarray
 
 
 def _spec() -> tuple[DesignSpec, LoopParams]:
-    _, spec, loop = build_many(NODE_PARAMS['force_controller'],
+    _, spec, loop = build_many(CELL.node('force_controller').param_classes(),
                                resolve('short_weld').params['force_controller'])
     return spec, loop
 
@@ -113,13 +114,14 @@ def scaled_stiffness(process: dict[str, Any], scale: float) -> dict[str, float]:
 
 def simulate(name: str, overrides: Sequence[str] = (), *, stiffness_scale: float = 1.0,
              after_enable: float | None = None, after_step: float | None = None) -> Trace:
-    """Run a scenario through ``DirectCell`` until force control ends (or ``after_enable`` s
+    """Run a scenario through ``DirectGraph`` until force control ends (or ``after_enable`` s
     after t_on, or ``after_step`` s after the TCP reaches the surface step)."""
     sc = resolve(name, list(overrides))
     if stiffness_scale != 1.0:
         sc.params['fsw_process'].update(scaled_stiffness(sc.params['fsw_process'],
                                                          stiffness_scale))
-    cell = DirectCell(sc.params)
+    cell = DirectGraph(sc.params)
+    ctrl, proc = cell.block('force_controller'), cell.block('fsw_process')
     cell.start()
     rows: list[tuple[float, float, bool, float, float]] = []
     t_on = t_step = None
@@ -127,10 +129,10 @@ def simulate(name: str, overrides: Sequence[str] = (), *, stiffness_scale: float
     for _ in range(int(round(sc.duration / DT))):
         out = cell.step()
         t = cell.t_ns * 1e-9
-        on = cell.ctrl_enabled
-        c = float(cell.corr[-1].value[2]) if cell.corr else 0.0
+        on = ctrl.enabled
+        c = float(ctrl.state.c)
         y = float(out.p_WT[1])
-        rows.append((t, cell.last_axial_force, on, c, y))
+        rows.append((t, proc.last_axial_force, on, c, y))
         if on and t_on is None:
             t_on = t
         if t_on is not None and t_step is None and y >= y_step:
@@ -142,9 +144,9 @@ def simulate(name: str, overrides: Sequence[str] = (), *, stiffness_scale: float
         if after_step is not None and t_step is not None and t >= t_step + after_step:
             break
     a = np.array(rows, dtype=np.float64)
-    cnt = cell.ctrl.counters
+    cnt = ctrl.state.counters
     return Trace(name=name, t=a[:, 0], force=a[:, 1], enabled=a[:, 2] > 0.5,
-                 correction=a[:, 3], y=a[:, 4], reference=float(cell.ctrl.target),
+                 correction=a[:, 3], y=a[:, 4], reference=float(ctrl.state.target),
                  faults=int(cnt['faults']), saturated_cycles=int(cnt['saturated_cycles']))
 
 

@@ -13,6 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from fsw_robot_sim.plant_node import PlantNode
+from launch_scripts.graph.description import JOINT_NAMES
 from launch_scripts.graph.lockstep import LockstepRunner
 from launch_scripts.ros import msgconv, qos
 from launch_scripts.ros.node import CountingNode, make_executor
@@ -31,7 +32,7 @@ class Probe(CountingNode):
         self.wrench = self.create_publisher(WrenchStamped, '/fsw/wrench', qos.SENSOR)
 
 
-def _command(ns, q, names=msgconv.JOINT_NAMES):
+def _command(ns, q, names=JOINT_NAMES):
     m = JointState(name=list(names), position=list(map(float, q)), velocity=[0.0] * len(q))
     m.header.stamp = msgconv.ns_to_msg(ns)
     return m
@@ -50,7 +51,7 @@ def test_lockstep_advance_publishes_clock_and_stamped_outputs_and_holds_position
         assert probe.poses[-1].header.frame_id == 'world'
         z = probe.poses[-1].pose.position.z
         assert z == pytest.approx(0.8, abs=0.005)
-        assert abs(z - plant.state.history[0][1][2]) < 1e-9
+        assert abs(z - plant.block.state.history[0][1][2]) < 1e-9
         assert probe.ft[-1].header.frame_id == 'ft_sensor'
     finally:
         runner.shutdown()
@@ -62,18 +63,18 @@ def test_bad_commands_are_dropped_and_counted_and_limits_are_clamped(ros_context
     runner = LockstepRunner(ros_context, [plant, probe], advance=plant.advance)
     try:
         runner.wait_for_discovery()
-        q0 = np.array(plant.params.initial_q)
+        q0 = np.array(plant.block.params.initial_q)
         probe.cmd.publish(_command(4_000_000, [np.nan, 0, 0, 0, 0, 0]))
         probe.cmd.publish(_command(4_000_000, q0, names=['j1', 'a2', 'a3', 'a4', 'a5', 'a6']))
         probe.cmd.publish(_command(4_000_000, q0[:5]))
         runner.step(2)
-        assert plant.bad_messages == 3 and plant.clamped_commands == 0
+        assert plant.bad_messages == 3 and plant.block.clamped_commands == 0
         far = q0.copy()
         far[0] = 10.0
         probe.cmd.publish(_command(12_000_000, far))
         runner.step(2)  # delivered during the first step, taken by the second advance()
-        assert plant.clamped_commands == 1
-        assert plant.state.interp.q_b[0] == pytest.approx(plant.robot.q_max[0])
+        assert plant.block.clamped_commands == 1
+        assert plant.block.state.interp.q_b[0] == pytest.approx(plant.block.robot.q_max[0])
     finally:
         runner.shutdown()
 
@@ -123,7 +124,7 @@ def test_live_mode_paces_sim_time_to_wall_clock_and_counts_late_steps(ros_contex
     plant = PlantNode(**node_kwargs(ros_context, lockstep=False, real_time_factor=1.0))
     wall = _spin_for(ros_context, plant, 1.0)
     sim = plant.t_ns * 1e-9
-    steps = plant.t_ns // plant.exchange_ns
+    steps = plant.t_ns // plant.block.exchange_ns
     print(f'live mode, real_time_factor 1: {sim:.3f} s sim in {wall:.3f} s wall '
           f'({steps} steps, {plant.late_steps} late)')
     # Paced by a wall-clock timer: never ahead of the wall clock, and not far behind it.
@@ -135,6 +136,6 @@ def test_live_mode_counts_every_step_as_late_when_the_factor_cannot_be_held(ros_
     # 1000 x real time asks for one 4 ms exchange every 4 us: no step can be on time.
     plant = PlantNode(**node_kwargs(ros_context, lockstep=False, real_time_factor=1000.0))
     _spin_for(ros_context, plant, 0.3)
-    steps = plant.t_ns // plant.exchange_ns
+    steps = plant.t_ns // plant.block.exchange_ns
     print(f'live mode, real_time_factor 1000: {steps} steps, {plant.late_steps} late')
     assert steps > 5 and plant.late_steps >= steps - 2

@@ -156,6 +156,6 @@ def test_bad_parameters_fail_at_start_up_naming_key_value_and_range(ros_context)
     with pytest.raises(ParameterError, match=r"unknown parameter\(s\) 'stiffnes'"):
         FswProcessNode(**node_kwargs(ros_context, stiffnes=1.0))
     node = FswProcessNode(**node_kwargs(ros_context, model='linear', lin_stiffness=4e6))
-    assert node.params.model == 'linear' and node.params.lin_stiffness == 4e6
+    assert node.block.params.model == 'linear' and node.block.params.lin_stiffness == 4e6
     assert node.get_parameter('lin_stiffness').value == 4e6
     node.destroy_node()

@@ -22,6 +22,7 @@ from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import (check_program, trajectory_init, trajectory_step,
                                       TrajectoryParams)
 from fsw_robot_sim.trajectory_node import TrajectoryGeneratorNode
+from launch_scripts.graph.description import JOINT_NAMES
 from launch_scripts.graph.lockstep import LockstepRunner
 from launch_scripts.ros import msgconv, qos
 from launch_scripts.ros.node import CountingNode
@@ -66,7 +67,7 @@ class Probe(CountingNode):
             self.t_ns += STEP_NS
         self._stepped = True
         stamp = msgconv.ns_to_msg(self.t_ns)
-        m = JointState(name=list(msgconv.JOINT_NAMES), position=Q0.tolist())
+        m = JointState(name=list(JOINT_NAMES), position=Q0.tolist())
         m.header.stamp = stamp
         self.pub_motor.publish(m)
         if self.correction is not None:
@@ -115,7 +116,7 @@ def test_setpoints_are_the_cores_at_every_cycle_stamped_with_the_cycle_time(grap
     # The program is checked from the motor state stamped 0 and starts at the 4 ms cycle.
     stamps = [msgconv.msg_to_ns(m.header.stamp) for m in probe.cmds]
     assert stamps == [STEP_NS * k for k in range(1, 61)]
-    assert list(probe.cmds[0].name) == list(msgconv.JOINT_NAMES)
+    assert list(probe.cmds[0].name) == list(JOINT_NAMES)
     robot, params = load_robot_params(), TrajectoryParams()
     planned = check_program(robot, load_program(program_path('linear_weld.yaml')), params, Q0)
     state = trajectory_init(robot, params, planned, Q0)
@@ -146,7 +147,7 @@ def test_correction_stamped_before_the_cycle_offsets_the_commanded_tcp(graph, tm
     runner.step(1)  # t = 0: no command yet (the program is checked from this motor state)
     probe.correction = np.array([0.0, 0.0, 0.001])  # stamped 4 ms, 8 ms, ...
     runner.step(10)
-    km = node.state.planned.km
+    km = node.block.state.planned.km
     # The correction stamped t_k is used from t_{k+1} on (stamp rule): the first command
     # (4 ms) is uncorrected, the second (8 ms) already carries the whole 1 mm.
     assert len(probe.cmds) == 10
@@ -165,8 +166,8 @@ def test_bad_corrections_are_dropped_and_counted(graph, tmp_path):
     probe.pub_corr.publish(probe.correction_msg([0.0, 0.0, 0.001], probe.t_ns, 'flange'))
     runner.step(5)
     assert node.bad_messages == 2
-    assert np.array_equal(node.state.c_target, np.zeros(3))
-    assert np.array_equal(node.state.c_applied, np.zeros(3))
+    assert np.array_equal(node.block.state.c_target, np.zeros(3))
+    assert np.array_equal(node.block.state.c_applied, np.zeros(3))
 
 
 def test_without_autostart_the_start_service_starts_the_program(graph):
@@ -221,14 +222,14 @@ def test_the_real_plant_follows_the_generator_in_lockstep(ros_context):
         runner.spin_until_quiescent()
         runner.step(150)
         # Checked from the plant's t = 0 motor state, started at the 4 ms cycle.
-        assert node.state.t_start_ns == 4_000_000
-        assert np.array_equal(node.state.planned.q_start, plant.params.initial_q)
-        assert np.abs(node.state.q_last - node.state.planned.q_start).max() > 1e-3
+        assert node.block.state.t_start_ns == 4_000_000
+        assert np.array_equal(node.block.state.planned.q_start, plant.block.params.initial_q)
+        assert np.abs(node.block.state.q_last - node.block.state.planned.q_start).max() > 1e-3
         assert node.bad_messages == 0 and plant.bad_messages == 0
-        assert plant.clamped_commands == 0
-        q_motor = node._inputs['motor'][-1][1]  # the plant's motors follow the setpoints
-        assert np.abs(q_motor - node.state.planned.q_start).max() > 1e-3
-        assert np.abs(q_motor - node.state.q_last).max() < 0.05
+        assert plant.block.clamped_commands == 0
+        q_motor = node.block._motor.newest()[1]  # the plant's motors follow the setpoints
+        assert np.abs(q_motor - node.block.state.planned.q_start).max() > 1e-3
+        assert np.abs(q_motor - node.block.state.q_last).max() < 0.05
     finally:
         runner.shutdown()
         node.destroy_node()

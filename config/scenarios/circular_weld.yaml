@@ -3,8 +3,6 @@ description: FSW weld on a 200 mm circle (CIRC motions), 500 mm/min, 1500 rpm, 7
 program: circular_weld.yaml
 duration: 110.0  # [s] sim time: plunge ~24 s, dwell 3 s, 628 mm of circle at 500 mm/min ~75 s
 seed: 2
-params_files: [robot_kr500_2mt.yaml, trajectory_generator.yaml, process_aa6061.yaml,
-               force_controller.yaml]
 overrides:
   robot_plant:
     # Start at rest with the TCP 100 mm above the plate at (1.80, 0.00, 0.90) m, tool down

@@ -5,8 +5,6 @@ description: linear weld over a 1 mm surface step and a 2 mm-over-100 mm ramp
 program: disturbance.yaml
 duration: 68.0
 seed: 4
-params_files: [robot_kr500_2mt.yaml, trajectory_generator.yaml, process_aa6061.yaml,
-               force_controller.yaml]
 overrides:
   robot_plant:
     # Start 100 mm above the plate at (1.80, 0.00, 0.90) m, tool down (as linear_weld).

@@ -3,8 +3,6 @@ description: free-space Fourier-series excitation trajectory for dynamic identif
 program: identification.yaml
 duration: 25.0   # [s]
 seed: 3
-params_files: [robot_kr500_2mt.yaml, trajectory_generator.yaml, process_aa6061.yaml,
-               force_controller.yaml]
 overrides:
   robot_plant:
     # Start at rest with the TCP 100 mm above the plate at (1.80, 0.00, 0.90) m, tool down

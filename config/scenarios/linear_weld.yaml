@@ -4,8 +4,6 @@ description: 300 mm linear FSW weld at 500 mm/min, 1500 rpm, 7 kN force control
 program: linear_weld.yaml
 duration: 68.0   # [s] sim time: approach ~2 s, plunge ~24 s, dwell 3 s, weld 36 s, retract ~1 s
 seed: 1          # seeds the F/T sensor noise (robot_plant.ft_seed) and the process noise
-params_files: [robot_kr500_2mt.yaml, trajectory_generator.yaml, process_aa6061.yaml,
-               force_controller.yaml]
 overrides:
   robot_plant:
     # Start at rest with the TCP 100 mm above the plate at (1.80, 0.00, 0.90) m, tool down

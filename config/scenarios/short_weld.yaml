@@ -4,8 +4,6 @@ description: 60 mm linear weld at 500 mm/min with a quick plunge (tests, quick l
 program: short_weld.yaml
 duration: 17.0
 seed: 5
-params_files: [robot_kr500_2mt.yaml, trajectory_generator.yaml, process_aa6061.yaml,
-               force_controller.yaml]
 overrides:
   robot_plant:
     # Start at rest with the TCP 100 mm above the plate at (1.80, 0.00, 0.90) m, tool down

@@ -1,6 +1,7 @@
 """The bag side of the topic catalogue: types, offered QoS, stamps, the Jazzy typestore.
 
-Which topics exist (type, QoS kind) is the graph description's; this module turns a QoS kind
+Which topics exist (type, QoS kind) is the graph description's
+(``launch_scripts.graph.description``); this module turns a QoS kind
 into the offered QoS profile a rosbag2 bag stores, reads the stamp at the start of a CDR
 payload, and holds the rosbags typestore of ROS 2 Jazzy. It does not import rclpy.
 """
@@ -14,40 +15,16 @@ from rosbags.interfaces import QosTime
 from rosbags.typesys import get_typestore, Stores
 
 from launch_scripts.common.errors import BagError
+from launch_scripts.graph.description import CELL, Graph, STAMPED_TYPES
 
-# Topic -> (type, QoS kind): the recorder records these by default; the player and the tests
-# use the same table.
-TOPICS: dict[str, tuple[str, str]] = {
-    '/clock': ('rosgraph_msgs/msg/Clock', 'sensor'),  # robot_plant offers it reliable
-    '/joint_command': ('sensor_msgs/msg/JointState', 'sensor'),
-    '/joint_states': ('sensor_msgs/msg/JointState', 'sensor'),
-    '/motor_states': ('sensor_msgs/msg/JointState', 'sensor'),
-    '/tcp_pose': ('geometry_msgs/msg/PoseStamped', 'sensor'),
-    '/tcp_twist': ('geometry_msgs/msg/TwistStamped', 'sensor'),
-    '/tcp_pose_nominal': ('geometry_msgs/msg/PoseStamped', 'sensor'),
-    '/tcp_pose_programmed': ('geometry_msgs/msg/PoseStamped', 'sensor'),
-    '/fsw/wrench': ('geometry_msgs/msg/WrenchStamped', 'sensor'),
-    '/fsw/contact_jacobian': ('std_msgs/msg/Float64MultiArray', 'sensor'),
-    '/fsw/plunge_depth': ('std_msgs/msg/Float64', 'sensor'),
-    '/fsw/plunge_depth_nominal': ('std_msgs/msg/Float64', 'sensor'),
-    '/fsw/plunge_depth_compensated': ('std_msgs/msg/Float64', 'sensor'),
-    '/fsw/phase': ('std_msgs/msg/String', 'event'),
-    '/fsw/fault': ('std_msgs/msg/String', 'event'),
-    '/fsw/tool_temperature': ('sensor_msgs/msg/Temperature', 'sensor'),
-    '/fsw/spindle_speed': ('std_msgs/msg/Float64', 'event'),
-    '/fsw/force_control_enable': ('std_msgs/msg/Bool', 'event'),
-    '/ft_sensor/wrench': ('geometry_msgs/msg/WrenchStamped', 'sensor'),
-    '/fsw/force_reference': ('std_msgs/msg/Float64', 'event'),
-    '/rsi/correction': ('geometry_msgs/msg/Vector3Stamped', 'sensor'),
-    '/force_controller/state': ('std_msgs/msg/String', 'sensor'),
-}
 
-# Types whose CDR payload starts with a std_msgs/Header or a builtin Time (sec, nanosec).
-STAMPED_TYPES = frozenset({
-    'rosgraph_msgs/msg/Clock', 'sensor_msgs/msg/JointState', 'geometry_msgs/msg/PoseStamped',
-    'geometry_msgs/msg/TwistStamped', 'geometry_msgs/msg/WrenchStamped',
-    'geometry_msgs/msg/Vector3Stamped', 'sensor_msgs/msg/Temperature',
-})
+def topics_of(graph: Graph) -> dict[str, tuple[str, str]]:
+    """Topic -> (type, QoS kind) of every topic of ``graph``, in catalogue order."""
+    return {t.name: (t.msgtype, t.qos) for t in graph.topics}
+
+
+#: The cell's topics: the recorder records these by default; the player and the tests use them.
+TOPICS: dict[str, tuple[str, str]] = topics_of(CELL)
 
 _ZERO = QosTime(sec=0, nsec=0)
 _INFINITE = QosTime(sec=2147483647, nsec=4294967295)
@@ -74,3 +51,6 @@ def header_stamp_ns(raw: bytes) -> int:
 
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+
+
+__all__ = ['header_stamp_ns', 'qos_of', 'STAMPED_TYPES', 'topics_of', 'TOPICS', 'TYPESTORE']

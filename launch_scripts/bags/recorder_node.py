@@ -1,7 +1,7 @@
 """bag_recorder: write the graph's topics into a rosbag2 MCAP bag, raw CDR, nothing lost.
 
 Subscriptions (raw=True, so the stored bytes are exactly those published):
-    every topic of ``launch_scripts.bags.TOPICS`` (or the ``topics`` parameter), each with the QoS
+    every topic of the graph description (or the ``topics`` parameter), each with the QoS
     its publisher offers (reliable depth 1000 for streams, transient-local for events, best-effort
     for /clock).
 
@@ -20,9 +20,10 @@ from rclpy.experimental import EventsExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from launch_scripts.bags.catalogue import header_stamp_ns, STAMPED_TYPES, TOPICS
+from launch_scripts.bags.catalogue import header_stamp_ns, STAMPED_TYPES, topics_of
 from launch_scripts.bags.recorder import RecorderParams
 from launch_scripts.bags.writer import BagWriter
+from launch_scripts.graph.description import CELL, Graph
 from launch_scripts.graph.scenario import default_output
 from launch_scripts.ros import qos
 from launch_scripts.ros.env import apply_defaults, StopFlag
@@ -43,22 +44,24 @@ _CLOCK_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
 class BagRecorderNode(CountingNode):
     """Record topics to an MCAP bag (see module docstring)."""
 
-    def __init__(self, *, output: Path | None = None, **node_kwargs):
+    def __init__(self, *, output: Path | None = None, graph: Graph = CELL, **node_kwargs):
         super().__init__('bag_recorder', **node_kwargs)
         (self.params,) = declare_params(self, RecorderParams)
-        wanted = [t for t in self.params.topics if t] or list(TOPICS)
-        unknown = [t for t in wanted if t not in TOPICS]
+        catalogue = topics_of(graph)
+        wanted = [t for t in self.params.topics if t] or list(catalogue)
+        unknown = [t for t in wanted if t not in catalogue]
         if unknown:
             raise ValueError(f"bag_recorder: parameter 'topics' names unknown topic(s) {unknown}"
-                             f'; known: {list(TOPICS)}')
+                             f'; known: {list(catalogue)}')
         self.output = Path(output or self.params.output or default_output())
         self.output.parent.mkdir(parents=True, exist_ok=True)
-        self.writer = BagWriter(self.output, {t: TOPICS[t] for t in wanted})
+        self.writer = BagWriter(self.output, {t: catalogue[t] for t in wanted})
         for topic in wanted:
-            msgtype, kind = TOPICS[topic]
+            msgtype, kind = catalogue[topic]
             self.create_subscription(msg_class(msgtype), topic,
                                      self._callback(topic, msgtype in STAMPED_TYPES),
-                                     _CLOCK_SUB if topic == '/clock' else _SUB_QOS[kind],
+                                     _CLOCK_SUB if graph.topic(topic).sub_qos == 'clock'
+                                     else _SUB_QOS[kind],
                                      raw=True)
         self.get_logger().info(f'recording {len(wanted)} topics to {self.output}')
 

@@ -16,3 +16,12 @@ class BagError(ValueError):
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be used; names the file and the key."""
+
+
+class BadMessage(ValueError):
+    """A received message was refused; ``reason`` is the short key it is counted under
+    (``frame``, ``names``, ``length``, ``malformed``, ``nan``, ``range``, ``stamp``, ...)."""
+
+    def __init__(self, text: str, *, reason: str = 'invalid') -> None:
+        self.reason = reason
+        super().__init__(text)

@@ -47,10 +47,14 @@ _Loader.add_implicit_resolver(
 
 def config_candidates(relative: str | Path) -> list[Path]:
     """Where a file of the package's ``config/`` can be: the source tree's ``config/`` first,
-    then the installed ``share/fsw_cell/config`` (``relative`` to either)."""
+    then ``share/fsw_cell/config`` of this Python's prefix, then of every prefix on
+    ``AMENT_PREFIX_PATH`` (a colcon install), ``relative`` to each."""
+    import os
     import sys
-    return [Path(__file__).resolve().parents[1] / 'config' / relative,
-            Path(sys.prefix) / 'share' / 'fsw_cell' / 'config' / relative]
+    prefixes = [sys.prefix] + [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(
+        os.pathsep) if p and p != sys.prefix]
+    return ([Path(__file__).resolve().parents[2] / 'config' / relative]
+            + [Path(p) / 'share' / 'fsw_cell' / 'config' / relative for p in prefixes])
 
 
 def config_file(relative: str | Path) -> Path:
@@ -388,27 +392,37 @@ def load_params(cls: type[T], path: str | Path, node_name: str,
     return build(cls, values, where=f'{path} [{node_name}]')
 
 
-def build_many(classes: Sequence[type], values: Mapping[str, Any], *, where: str = ''
-               ) -> tuple[Any, ...]:
+def build_many(classes: Sequence[type | tuple[type, str]], values: Mapping[str, Any], *,
+               where: str = '') -> tuple[Any, ...]:
     """Split one node's parameters over several params dataclasses and build each.
+
+    Parameters
+    ----------
+    classes : sequence of type or (type, prefix)
+        Params dataclasses; with a prefix (``'robot.'``) the class's fields are the node's
+        parameters ``prefix + field``.
+    values : mapping
+        The node's parameters.
 
     Raises
     ------
     ValueError
         On a key that none of ``classes`` declares, or a bad value.
     """
-    known: dict[str, type] = {}
-    for cls in classes:
+    groups = [(c, '') if isinstance(c, type) else c for c in classes]
+    known: dict[str, tuple[int, str]] = {}
+    for i, (cls, prefix) in enumerate(groups):
         for name in specs(cls):
-            known[name] = cls
+            known[prefix + name] = (i, name)
     extra = {'use_sim_time'}
     unknown = sorted(set(values) - set(known) - extra)
     if unknown:
-        prefix = f'{where}: ' if where else ''
-        raise ValueError(f'{prefix}unknown parameter(s) {", ".join(map(repr, unknown))}; '
+        head = f'{where}: ' if where else ''
+        raise ValueError(f'{head}unknown parameter(s) {", ".join(map(repr, unknown))}; '
                          f'known: {", ".join(known)}')
-    parts: dict[type, dict[str, Any]] = {cls: {} for cls in classes}
+    parts: list[dict[str, Any]] = [{} for _ in groups]
     for k, v in values.items():
         if k in known:
-            parts[known[k]][k] = v
-    return tuple(build(cls, parts[cls], where=where) for cls in classes)
+            i, name = known[k]
+            parts[i][name] = v
+    return tuple(build(cls, parts[i], where=where) for i, (cls, _) in enumerate(groups))

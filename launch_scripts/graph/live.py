@@ -18,9 +18,6 @@ from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
 from launch_scripts.ros.env import StopFlag
 
-EXECUTABLES = {'robot_plant': 'robot_plant', 'trajectory_generator': 'trajectory_generator',
-               'fsw_process': 'fsw_process', 'force_controller': 'force_controller'}
-
 
 def _executable(exe: str) -> list[str]:
     """Command for an executable: ros2run resolution (colcon install), else this venv's bin."""
@@ -36,6 +33,15 @@ def _executable(exe: str) -> list[str]:
         return [path]
 
 
+def _last_line(log: Path) -> str:
+    """The last non-empty line of a node's log (its error, when it died)."""
+    try:
+        lines = [ln for ln in log.read_text(errors='replace').splitlines() if ln.strip()]
+    except OSError:
+        return '(no log)'
+    return lines[-1].strip() if lines else '(empty log)'
+
+
 def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
              real_time_factor: float = 1.0) -> tuple[dict[str, int], dict[str, int], bool, float]:
     """One process per node, paced to wall clock (see module docstring)."""
@@ -45,7 +51,10 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     from rosgraph_msgs.msg import Clock
 
     from launch_scripts.ros import qos
-    from launch_scripts.ros.msgconv import PLANT_OUTPUTS
+
+    graph = sc.graph
+    master = graph.time_master
+    others = [n for n in graph.nodes if not n.time_master]
 
     counts_dir = Path(tempfile.mkdtemp(prefix='fsw_counts_'))
     env = dict(os.environ, FSW_CELL_COUNTS_DIR=str(counts_dir))
@@ -71,19 +80,23 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     interrupted = False
     try:
         start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}'])
-        for name in ('force_controller', 'fsw_process', 'trajectory_generator'):
-            start(name, EXECUTABLES[name], [])
-        # Wait until every node is up and its outputs are known to the graph (endpoint
-        # discovery reaches every participant at about the same time, the recorder included)
-        # before the time master starts.
+        for spec in others:
+            start(spec.name, spec.executable, [])
+        # Wait until every node is up and the outputs of every node but the time master are
+        # matched with all their subscribers in the graph and the recorder (endpoint
+        # discovery reaches every participant at about the same time) before the time master
+        # starts.
         deadline = time.monotonic() + 60.0
-        want = {'bag_recorder', 'force_controller', 'fsw_process', 'trajectory_generator'}
-        outputs = ('/rsi/correction', '/force_controller/state', '/fsw/wrench',
-                   '/fsw/contact_jacobian', '/fsw/plunge_depth', '/joint_command',
-                   '/tcp_pose_programmed')
+        want = {'bag_recorder'} | {spec.name for spec in others}
+        outputs = {o.topic: 1 + sum(node != master.name for node, _ in graph.consumers(o.topic))
+                   for spec in others for o in spec.outputs}
         while not (want <= set(watcher.get_node_names())
-                   and all(watcher.count_publishers(t) >= 1 for t in outputs)
-                   and watcher.count_subscribers('/rsi/correction') >= 2):
+                   and all(watcher.count_publishers(t) >= 1
+                           and watcher.count_subscribers(t) >= n for t, n in outputs.items())):
+            dead = [n for n, p in procs.items() if p.poll() is not None]
+            if dead:
+                raise RuntimeError(f'{", ".join(dead)} exited at start-up: '
+                                   f'{_last_line(logs / (dead[0] + ".log"))} (logs in {logs})')
             if time.monotonic() > deadline:
                 raise RuntimeError(f'nodes did not start: {want - set(watcher.get_node_names())}'
                                    f'; logs in {logs}')
@@ -94,12 +107,11 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
         # in the graph (recorder, consumers, this watcher's /clock) has matched: nothing is
         # published into the void and no consumer misses the start.
         # (+1: started with use_sim_time, the plant's own TimeSource subscribes /clock too.)
-        matches = sum(watcher.count_subscribers(t) for t in PLANT_OUTPUTS) + 1
-        start('robot_plant', 'robot_plant', ['-p', 'lockstep:=false', '-p',
-                                             f'real_time_factor:={float(real_time_factor)}',
-                                             '-p', 'wait_for_subscribers:=1',
-                                             '-p', f'wait_for_matches:={matches}',
-                                             '-p', f'stop_at:={float(sc.duration)}'])
+        matches = sum(watcher.count_subscribers(o.topic) for o in master.outputs) + 1
+        start(master.name, master.executable, [
+            '-p', 'lockstep:=false', '-p', f'real_time_factor:={float(real_time_factor)}',
+            '-p', 'wait_for_subscribers:=1', '-p', f'wait_for_matches:={matches}',
+            '-p', f'stop_at:={float(sc.duration)}'])
         bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} live')
         # Matching, the plant's 1 s grace and its first steps, at any real_time_factor.
         start_by = time.monotonic() + 30.0 + 3 * 0.004 / float(real_time_factor)
@@ -111,7 +123,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
                 if dead:
                     raise RuntimeError(f'{dead} exited early; logs in {logs}')
                 if sim[0] == 0.0 and time.monotonic() > start_by:
-                    raise RuntimeError(f'robot_plant did not start the clock in time (it '
+                    raise RuntimeError(f'{master.name} did not start the clock in time (it '
                                        f'waits for {matches} matched subscriptions of its '
                                        f'outputs); logs in {logs}')
             interrupted = stop.stopped
@@ -121,8 +133,8 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
         time.sleep(1.0)
     finally:
         # Producers first, the recorder last, so it receives everything they published.
-        for name in ('robot_plant', 'trajectory_generator', 'fsw_process', 'force_controller',
-                     'bag_recorder'):
+        order = [master.name] + [spec.name for spec in reversed(others)] + ['bag_recorder']
+        for name in order:
             p = procs.get(name)
             if p is not None and p.poll() is None:
                 p.send_signal(signal.SIGINT)
@@ -130,7 +142,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
                     p.wait(timeout=20.0)
                 except subprocess.TimeoutExpired:
                     p.kill()
-            if name == 'force_controller':
+            if name == order[-2]:
                 time.sleep(0.5)  # the recorder's last messages are in flight
         watcher.destroy_node()
         rclpy.try_shutdown(context=ctx)

@@ -28,9 +28,8 @@ from typing import Any, Callable, Iterable, Sequence
 from rclpy.context import Context
 from rclpy.node import Node
 
-from launch_scripts.bags.catalogue import TOPICS
 from launch_scripts.graph.progress import Progress
-from launch_scripts.graph.scenario import NODES, Scenario
+from launch_scripts.graph.scenario import Scenario
 from launch_scripts.ros.env import StopFlag
 
 from launch_scripts.ros.node import CountingNode, make_executor, Tally
@@ -128,26 +127,12 @@ class LockstepRunner:
         self.executor.shutdown()
 
 
-NODE_CLASSES = {
-    'robot_plant': ('fsw_robot_sim.plant_node', 'PlantNode'),
-    'trajectory_generator': ('fsw_robot_sim.trajectory_node', 'TrajectoryGeneratorNode'),
-    'fsw_process': ('fsw_process_model.process_node', 'FswProcessNode'),
-    'force_controller': ('fsw_force_controller.controller_node', 'ForceControllerNode'),
-}
-
-
 def _node_kwargs(ctx: Any, params: dict[str, Any]) -> dict[str, Any]:
     from rclpy.parameter import Parameter
     overrides = [Parameter('use_sim_time', value=True)]
     overrides += [Parameter(k, value=list(v) if isinstance(v, tuple) else v)
                   for k, v in params.items()]
     return {'context': ctx, 'parameter_overrides': overrides}
-
-
-def _node_class(name: str) -> type:
-    import importlib
-    module, cls = NODE_CLASSES[name]
-    return getattr(importlib.import_module(module), cls)
 
 
 def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
@@ -158,10 +143,11 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
     import rclpy
     from rclpy.context import Context
 
-    from launch_scripts.bags.recorder_node import BagRecorderNode
-    from launch_scripts.graph.lockstep import LockstepRunner
-
     from rclpy.signals import SignalHandlerOptions
+
+    from launch_scripts.bags.catalogue import topics_of
+    from launch_scripts.bags.recorder_node import BagRecorderNode
+    from launch_scripts.ros.block_node import node_class
 
     ctx = Context()
     # Ctrl-C must reach the step loop as KeyboardInterrupt (rclpy's own handler would shut the
@@ -173,10 +159,13 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
     try:
         # The plant first: its t = 0 publish at construction reaches nobody; it is published
         # again once the graph is matched, so every node starts from the same t = 0 inputs.
-        for name in NODES:
-            nodes.append(_node_class(name)(**_node_kwargs(ctx, sc.params[name])))
-        plant = nodes[0]
-        recorder = BagRecorderNode(output=folder / 'bag', **_node_kwargs(
+        graph = sc.graph
+        for spec in graph.nodes:
+            nodes.append(node_class(spec)(spec, graph=graph,
+                                          **_node_kwargs(ctx, sc.params[spec.name])))
+        plant = nodes[graph.names.index(graph.time_master.name)]
+        catalogue = topics_of(graph)
+        recorder = BagRecorderNode(output=folder / 'bag', graph=graph, **_node_kwargs(
             ctx, {'topics': list(topics)} if topics else {}))
         nodes.append(recorder)
         runner = LockstepRunner(ctx, nodes, advance=plant.advance, executor=executor)
@@ -185,7 +174,7 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
         baseline = [node.published_counts() for node in nodes[:-1]]
         plant.publish_initial()
         runner.spin_until_quiescent()
-        period = plant.params.exchange_period
+        period = plant.block.params.exchange_period
         steps = int(round(sc.duration / period))
         bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} lockstep')
         with StopFlag() as stop:
@@ -201,7 +190,7 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
         published: dict[str, int] = {}
         for node, base in zip(nodes[:-1], baseline):
             for topic, n in node.published_counts().items():
-                if topic in (topics or TOPICS):
+                if topic in (topics or catalogue):
                     published[topic] = published.get(topic, 0) + n - base.get(topic, 0)
         runner.shutdown()
         return published, recorded, interrupted, sim

@@ -1,4 +1,4 @@
-"""Scenarios (DESIGN.md §7): what to run, with which program, parameters, duration and seed.
+"""Scenarios: what to run, with which program, parameters, duration and seed.
 
 A scenario file in ``config/scenarios/<name>.yaml`` holds::
 
@@ -6,33 +6,36 @@ A scenario file in ``config/scenarios/<name>.yaml`` holds::
     program: linear_weld.yaml          # config/programs/ (trajectory_generator's program)
     duration: 75.0                     # [s] of sim time
     seed: 1                            # seeds every noise generator
-    params_files: [robot_kr500_2mt.yaml, process_aa6061.yaml, ...]   # config/, in order
+    params_files: [force_controller_12ms.yaml]   # optional: config/ files after the defaults
     overrides:                         # node -> parameter -> value, applied after the files
       fsw_process: {surface_step_height: 0.001}
 
-Unknown keys are errors. Parameters resolve as: dataclass defaults < params files (in order) <
-scenario overrides < command-line ``-p node.param:=value``; the result is validated against the
-nodes' params dataclasses and written beside the bag (``parameters.yaml``).
+Unknown keys are errors. The nodes, their default params files and their seeded parameters come
+from the graph description (``launch_scripts.graph.description``). Parameters resolve as:
+dataclass defaults < each node's params file < the scenario's ``params_files`` (in order) <
+scenario overrides < command-line ``-p node.param:=value``. Then every parameter group a node
+takes from another node (the robot description: the plant's, for the trajectory generator) is
+copied from that node's resolved values, under the group's prefix, unless the node sets it
+itself (``-p trajectory_generator.robot.joint_stiffness:=...`` gives the generator another
+robot than the plant's). The result is validated against the nodes' params dataclasses when
+the nodes are built, and written beside the bag (``parameters.yaml``).
 
 Pure module: no rclpy.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from datetime import datetime, timezone
 from pathlib import Path
-import sys
 from typing import Any, Mapping, Sequence
 
 import yaml
 
 from launch_scripts.common.errors import ScenarioError
-from launch_scripts.common.paramspec import load_params_file, load_yaml
+from launch_scripts.common.paramspec import config_candidates, load_params_file, load_yaml
+from launch_scripts.graph.description import CELL, Graph
 
-NODES = ('robot_plant', 'trajectory_generator', 'fsw_process', 'force_controller')
-# Noise generators seeded from the scenario seed: (node, parameter, offset).
-SEED_PARAMS = (('robot_plant', 'ft_seed', 0), ('fsw_process', 'seed', 1))
 _KEYS = {'description', 'program', 'duration', 'seed', 'params_files', 'overrides'}
 
 
@@ -43,19 +46,38 @@ def default_output(name: str = 'record') -> Path:
 
 
 def config_dir() -> Path:
-    """The package's config folder: the source tree's, else the installed share folder."""
-    here = Path(__file__).resolve().parents[1] / 'config'
-    if here.is_dir():
-        return here
-    installed = Path(sys.prefix) / 'share' / 'fsw_cell' / 'config'
-    if installed.is_dir():
-        return installed
-    raise FileNotFoundError(f'no config folder at {here} or {installed}')
+    """The package's config folder: the source tree's, else an installed share folder."""
+    candidates = config_candidates('')
+    for c in candidates:
+        if (c / 'scenarios').is_dir():
+            return c
+    raise FileNotFoundError('no config folder in ' + ', '.join(str(c) for c in candidates))
+
+
+def shared_params(graph: Graph, explicit: Mapping[str, Mapping[str, Any]]
+                  ) -> dict[str, dict[str, Any]]:
+    """``explicit`` (node -> parameter -> value) with every :class:`ParamGroup` that has a
+    ``source`` filled in from the source node's values (the node's own keys win)."""
+    out = {node: dict(values) for node, values in explicit.items()}
+    for spec in graph.nodes:
+        for group in spec.params:
+            if group.source is None:
+                continue
+            names = {f.name for f in fields(group.load())}
+            mine = out.setdefault(spec.name, {})
+            for key, value in explicit.get(group.source, {}).items():
+                if key in names:
+                    mine.setdefault(group.prefix + key, value)
+    return out
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A resolved scenario: name, program path, duration, seed and per-node parameters."""
+    """A resolved scenario: name, program path, duration, seed and per-node parameters.
+
+    ``explicit`` holds the parameters as given (files, overrides, ``-p``); ``params`` is what
+    the nodes get: ``explicit`` with the shared groups filled in (:func:`shared_params`).
+    """
 
     name: str
     path: Path
@@ -63,31 +85,52 @@ class Scenario:
     program: Path
     duration: float
     seed: int
-    params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    explicit: dict[str, dict[str, Any]] = field(default_factory=dict)
+    graph: Graph = field(default=CELL, repr=False, compare=False)
+    params: dict[str, dict[str, Any]] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'params', shared_params(self.graph, self.explicit))
+
+    def replace(self, **changes: Any) -> 'Scenario':
+        """A copy with ``changes`` (fields other than ``params``)."""
+        kw = {f.name: getattr(self, f.name) for f in fields(self) if f.init}
+        kw.update(changes)
+        return Scenario(**kw)
 
     def with_overrides(self, overrides: Sequence[str]) -> 'Scenario':
         """Apply ``node.param:=value`` strings (values parsed as YAML, like ``-p``)."""
-        params = {k: dict(v) for k, v in self.params.items()}
+        explicit = {k: dict(v) for k, v in self.explicit.items()}
         for item in overrides:
-            node, name, value = parse_override(item)
-            params.setdefault(node, {})[name] = value
-        return Scenario(self.name, self.path, self.description, self.program, self.duration,
-                        self.seed, params)
+            node, name, value = parse_override(item, self.graph)
+            explicit.setdefault(node, {})[name] = value
+        return self.replace(explicit=explicit)
 
     def params_yaml(self) -> str:
         """The resolved parameters as one ROS 2 params file (all nodes)."""
-        doc = {node: {'ros__parameters': self.params.get(node, {})} for node in NODES}
-        return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100)
+        doc = {node: {'ros__parameters': self.params.get(node, {})}
+               for node in self.graph.names}
+        return yaml.dump(doc, Dumper=_NoAliases, sort_keys=False, default_flow_style=None,
+                         width=100)
 
 
-def parse_override(item: str) -> tuple[str, str, Any]:
+class _NoAliases(yaml.SafeDumper):
+    """SafeDumper without anchors: rcl's params-file parser refuses YAML aliases (a value
+    shared by two nodes is written out twice)."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def parse_override(item: str, graph: Graph = CELL) -> tuple[str, str, Any]:
     """``'fsw_process.model:=linear'`` → ``('fsw_process', 'model', 'linear')``."""
     if ':=' not in item or '.' not in item.split(':=', 1)[0]:
         raise ScenarioError(f"override {item!r} is not of the form 'node.param:=value'")
     key, text = item.split(':=', 1)
     node, name = key.split('.', 1)
-    if node not in NODES:
-        raise ScenarioError(f'override {item!r}: unknown node {node!r}; nodes: {", ".join(NODES)}')
+    if node not in graph.names:
+        raise ScenarioError(f'override {item!r}: unknown node {node!r}; nodes: '
+                            f'{", ".join(graph.names)}')
     value = yaml.safe_load(text) if text else ''
     if isinstance(value, list):
         value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
@@ -99,7 +142,7 @@ def scenario_names() -> list[str]:
     return sorted(p.stem for p in (config_dir() / 'scenarios').glob('*.yaml'))
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
+def load_scenario(name_or_path: str | Path, graph: Graph = CELL) -> Scenario:
     """Read a scenario by name (config/scenarios/<name>.yaml) or path.
 
     Raises
@@ -107,9 +150,10 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     ScenarioError
         Unknown scenario, unknown key, missing program or params file (naming it).
     """
+    cfg = config_dir()
     path = Path(name_or_path)
     if not path.suffix:
-        path = config_dir() / 'scenarios' / f'{name_or_path}.yaml'
+        path = cfg / 'scenarios' / f'{name_or_path}.yaml'
     if not path.exists():
         raise ScenarioError(f'no scenario {str(name_or_path)!r} (looked for {path}); known: '
                             f'{", ".join(scenario_names())}')
@@ -122,33 +166,36 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     for key in ('program', 'duration'):
         if key not in doc:
             raise ScenarioError(f'{path}: missing key {key!r}')
-    program = config_dir() / 'programs' / str(doc['program'])
+    program = cfg / 'programs' / str(doc['program'])
     if not program.exists():
         raise ScenarioError(f'{path}: program {doc["program"]!r} not found at {program}')
     duration = float(doc['duration'])
     if not 0.0 < duration <= 3600.0:
         raise ScenarioError(f"{path}: 'duration' = {duration} is out of range; allowed "
                             '(0, 3600] s')
-    params: dict[str, dict[str, Any]] = {node: {} for node in NODES}
-    for name in doc.get('params_files', []) or []:
-        file = config_dir() / str(name)
+    params: dict[str, dict[str, Any]] = {node: {} for node in graph.names}
+    files = [n.config for n in graph.nodes if n.config] + list(doc.get('params_files') or [])
+    for name in files:
+        file = cfg / str(name)
         if not file.exists():
             raise ScenarioError(f'{path}: params file {name!r} not found at {file}')
-        for node in NODES:
+        for node in graph.names:
             params[node].update(load_params_file(file, node))
     # The scenario's program and seed win over the params files' defaults; its overrides (and
-    # command-line -p) come after.
-    # By name: resolved against config/programs by the generator (no machine path in the
-    # resolved parameters that are saved beside the bag).
-    params['trajectory_generator']['program'] = str(doc['program'])
-    seed = int(doc.get('seed', 0))
-    for node, name, offset in SEED_PARAMS:
-        params[node][name] = seed + offset
+    # command-line -p) come after. The program by name: resolved against config/programs by
+    # the generator (no machine path in the parameters saved beside the bag).
+    node, key = graph.program
+    params[node][key] = str(doc['program'])
+    seed = doc.get('seed', 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31 - 2:
+        raise ScenarioError(f"{path}: 'seed' = {seed!r} is not an integer in [0, 2**31 - 2)")
+    for spec in graph.nodes:
+        for name, offset in spec.seeds:
+            params[spec.name][name] = seed + offset
     for node, values in (doc.get('overrides') or {}).items():
-        if node not in NODES:
+        if node not in graph.names:
             raise ScenarioError(f'{path}: overrides for unknown node {node!r}; nodes: '
-                                f'{", ".join(NODES)}')
+                                f'{", ".join(graph.names)}')
         params[node].update(values or {})
     return Scenario(name=path.stem, path=path, description=str(doc.get('description', '')),
-                    program=program, duration=duration, seed=seed,
-                    params=params)
+                    program=program, duration=duration, seed=seed, explicit=params, graph=graph)

@@ -99,15 +99,16 @@ class CountingNode(Node):
                 out[pub.topic_name] = out.get(pub.topic_name, 0) + pub.count
         return out
 
+    def stats(self) -> dict[str, int]:
+        """Integer counters of the node for the run summary (subclasses add theirs)."""
+        return {}
+
     def destroy_node(self) -> None:
         folder = os.environ.get('FSW_CELL_COUNTS_DIR')
         if folder:
             path = Path(folder) / f'{self.get_name()}.json'
-            stats = {k: getattr(self, k) for k in ('late_steps', 'bad_messages',
-                                                   'clamped_commands', 'steps', 'paced_steps',
-                                                   'paced_wall_us', 'max_late_us')
-                     if isinstance(getattr(self, k, None), int)}
-            path.write_text(json.dumps({'published': self.published_counts(), 'stats': stats}))
+            path.write_text(json.dumps({'published': self.published_counts(),
+                                        'stats': self.stats()}))
         super().destroy_node()
 
     def create_publisher(self, msg_type: Any, topic: str, qos_profile: Any,

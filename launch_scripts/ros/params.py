@@ -33,8 +33,8 @@ class ParameterError(ValueError):
     """A node's configuration was refused at start-up."""
 
 
-def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    d = ParameterDescriptor(name=spec.name, type=_TYPES[spec.kind], description=spec.describe(),
+def _descriptor(spec: ParamSpec, name: str) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=name, type=_TYPES[spec.kind], description=spec.describe(),
                             additional_constraints=spec.range_text(), read_only=True)
     lo = -sys.float_info.max if spec.lo is None else spec.lo
     hi = sys.float_info.max if spec.hi is None else spec.hi
@@ -50,15 +50,16 @@ def _to_ros(value: Any) -> Any:
     return list(value) if isinstance(value, tuple) else value
 
 
-def declare_params(node: Node, *classes: type) -> tuple[Any, ...]:
+def declare_params(node: Node, *classes: type | tuple[type, str]) -> tuple[Any, ...]:
     """Declare the fields of ``classes`` as parameters of ``node`` and return their values.
 
     Parameters
     ----------
     node : rclpy.node.Node
         The node; its overrides (params files, ``-p``, ``parameter_overrides``) give values.
-    *classes : type
-        Params dataclasses; their field names must not collide.
+    *classes : type or (type, prefix)
+        Params dataclasses; their (prefixed) field names must not collide. With a prefix
+        (``'robot.'``) the class's fields are declared as ``prefix + field``.
 
     Returns
     -------
@@ -71,12 +72,13 @@ def declare_params(node: Node, *classes: type) -> tuple[Any, ...]:
         On an unknown key, a wrong type or an out-of-range value.
     """
     where = f'node {node.get_fully_qualified_name()}'
+    groups = [(c, '') if isinstance(c, type) else c for c in classes]
     all_specs: dict[str, ParamSpec] = {}
-    owner: dict[str, type] = {}
-    for cls in classes:
+    owner: dict[str, tuple[int, str]] = {}
+    for i, (cls, prefix) in enumerate(groups):
         for name, spec in specs(cls).items():
-            all_specs[name] = spec
-            owner[name] = cls
+            all_specs[prefix + name] = spec
+            owner[prefix + name] = (i, name)
     # Overrides hold every value given to this node; the rclpy-owned ones (use_sim_time,
     # start_type_description_service, qos_overrides.*) are declared already or ignored here.
     overrides = dict(node._parameter_overrides)
@@ -86,7 +88,7 @@ def declare_params(node: Node, *classes: type) -> tuple[Any, ...]:
     if unknown:
         raise ParameterError(f'{where}: unknown parameter(s) {", ".join(map(repr, unknown))}; '
                              f'known: {", ".join(all_specs)}')
-    values: dict[type, dict[str, Any]] = {cls: {} for cls in classes}
+    values: list[dict[str, Any]] = [{} for _ in groups]
     for name, spec in all_specs.items():
         if name in overrides:
             try:
@@ -97,12 +99,14 @@ def declare_params(node: Node, *classes: type) -> tuple[Any, ...]:
             value = spec.default
         # The value was checked above; overrides are ignored so that an integer given for a
         # double (``-p k:=3``) is accepted as 3.0 instead of refused by rclpy's type check.
-        node.declare_parameter(name, _to_ros(value), _descriptor(spec), ignore_override=True)
-        values[owner[name]][name] = value
+        node.declare_parameter(name, _to_ros(value), _descriptor(spec, name),
+                               ignore_override=True)
+        i, field_name = owner[name]
+        values[i][field_name] = value
     out = []
-    for cls in classes:
+    for i, (cls, _) in enumerate(groups):
         try:
-            out.append(build(cls, values[cls], where=where))
+            out.append(build(cls, values[i], where=where))
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
     return tuple(out)

@@ -1,0 +1,100 @@
+"""Block of the ``force_controller`` node: the robust force law on the RSI cycle.
+
+Ports (topics in ``launch_scripts.graph.description``):
+
+- in ``ft_wrench`` (F/T sensor, ft_sensor frame [N, N·m]): trigger, computed when its stamp
+  is an RSI-cycle boundary; ``clock``: trigger of the stale check (no wrench for more than
+  ``stale_cycles`` cycles: the correction is held and republished); ``force_reference`` [N],
+  ``enable`` (bool), ``fault`` (text, empty = none): events, each used at the first
+  computation stamped strictly later, once;
+- out at each computation: ``correction`` (tool frame, absolute offset [m]) and ``state``
+  (JSON: law, enabled, mode, fault, saturation, stale, counters).
+
+:meth:`ControllerBlock.set_enabled` is the ``/force_controller/enable`` service: true enables
+(refused while a fault is latched), false disables and acknowledges a latched fault.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+from fsw_force_controller.design import DesignSpec
+from fsw_force_controller.law import controller_init, controller_reset, controller_step
+from fsw_force_controller.law import ControllerParams, runtime_rst
+from fsw_force_controller.loop_model import LoopParams
+from launch_scripts.common.block import Block, Held, Out
+
+
+class ControllerBlock(Block):
+    """Wraps ``fsw_force_controller.law`` (see the module docstring)."""
+
+    inputs = ('ft_wrench', 'clock', 'force_reference', 'enable', 'fault')
+    outputs = ('correction', 'state')
+
+    def __init__(self, params: ControllerParams, spec: DesignSpec, loop: LoopParams) -> None:
+        super().__init__()
+        self.params = params
+        self.period_ns = int(round(spec.rsi_period * 1e9))
+        self.dt = self.period_ns * 1e-9
+        self.state = controller_init(params, runtime_rst(params, spec, loop))
+        self.enabled = False
+        self.events: dict[str, Held[Any]] = {'force_reference': Held(), 'enable': Held(),
+                                             'fault': Held()}
+        self.last_ns: int | None = None   # newest wrench stamp computed with
+        self.done_ns = -1                  # newest stamp computed
+
+    def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
+        if port == 'ft_wrench':
+            if ns % self.period_ns != 0 or ns <= self.done_ns:
+                return []
+            if not np.all(np.isfinite(value)):
+                # The law counts and skips it (its ``nan_samples`` counter).
+                self.note('warning', f'/ft_sensor/wrench: NaN/inf sample {value.tolist()} '
+                          'ignored')
+            return self._compute(ns, value)
+        if port == 'clock':
+            if (self.last_ns is not None and ns % self.period_ns == 0 and ns > self.last_ns
+                    and ns - self.last_ns > self.params.stale_cycles * self.period_ns):
+                return self._compute(ns, None)
+            return []
+        if port == 'force_reference' and not np.isfinite(value):
+            self.drop('nan', f'/fsw/force_reference: {value} is not finite')
+            return []
+        self.events[port].put(ns, value)
+        return []
+
+    def _take(self, key: str, ns: int) -> Any:
+        hit = self.events[key].take_new(ns)
+        return None if hit is None else hit[1]
+
+    def set_enabled(self, on: bool) -> tuple[bool, str]:
+        """The enable service: ``(success, message)``."""
+        if on and self.state.fault:
+            return False, f'fault latched ({self.state.fault}); call enable false to reset'
+        if not on and self.state.fault:
+            self.state = controller_reset(self.state)
+        self.enabled = bool(on)
+        return True, 'enabled' if on else 'disabled'
+
+    def _compute(self, ns: int, F: Any) -> list[Out]:
+        enable = self._take('enable', ns)
+        if enable is not None:
+            self.enabled = bool(enable)
+        fault = self._take('fault', ns)
+        out, self.state = controller_step(
+            self.params, self.state, t=ns * 1e-9, F_S_S=F,
+            force_reference=self._take('force_reference', ns), enabled=self.enabled,
+            process_fault=fault or None, dt=self.dt)
+        self.done_ns = ns
+        if F is not None:
+            self.last_ns = ns
+        if out.stale and self.enabled:
+            self.note('warning', 'force stream stale: correction held')
+        if out.fault:
+            self.note('error', f'fault latched: {out.fault}')
+        state = json.dumps({'stamp_ns': ns, 'law': self.params.law, 'enabled': self.enabled,
+                            **out.to_dict()})
+        return [('correction', ns, out.correction_T.copy()), ('state', ns, state)]

@@ -1,0 +1,141 @@
+"""Block of the ``fsw_process`` node: the FSW process core on the cell's ports.
+
+Ports (topics in ``launch_scripts.graph.description``):
+
+- in ``tcp_pose``, ``tcp_twist`` (world, tool tip [m], unit quaternion; twist [m/s, rad/s]):
+  triggers, paired by stamp: the process computes at sim time ``t`` once both stamped ``t``
+  have arrived, with ``dt`` = t minus the previous computation (``FIRST_STEP_DT`` the first
+  time); ``tcp_pose_nominal`` (the motor-side pose): triggers the nominal and compensated
+  plunge depths at ``t`` once the force at ``t`` is known (either arrival order);
+  ``spindle_speed`` [rad/s] (event): the newest value stamped strictly before ``t``;
+- out at ``t``: ``wrench`` (tool frame, about the pin tip [N, N·m]), ``contact_jacobian``
+  (``[k_d N/m, c_d N·s/m, n_x, n_y, n_z, stamp_ns]``), ``plunge_depth`` [m],
+  ``tool_temperature`` [°C], ``plunge_depth_nominal`` and ``plunge_depth_compensated`` [m]
+  (thesis §4.5 methods 2 and 3), and on change ``phase`` and ``fault`` (the latched fault text).
+
+A pose or twist with NaN/inf or a non-unit quaternion is dropped and counted; no output is
+computed for its stamp.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from fsw_process_model.params import ProcessParams
+from fsw_process_model.process import FIRST_STEP_DT, process_init, process_step
+from fsw_process_model.process import rot_from_unit_quat
+from fsw_process_model.workpiece import compensated_depth, plunge_depth
+from launch_scripts.common.block import Block, Held, Out
+
+
+class ProcessBlock(Block):
+    """Wraps ``fsw_process_model.process`` (see the module docstring)."""
+
+    inputs = ('tcp_pose', 'tcp_twist', 'tcp_pose_nominal', 'spindle_speed')
+    outputs = ('wrench', 'contact_jacobian', 'plunge_depth', 'tool_temperature',
+               'plunge_depth_nominal', 'plunge_depth_compensated', 'phase', 'fault')
+
+    def __init__(self, params: ProcessParams) -> None:
+        super().__init__()
+        self.params = params
+        self.state = process_init(params)
+        self.spindle_speed = 0.0
+        self.phase: str | None = None
+        self.fault: str | None = None
+        self.last_ns: int | None = None
+        self.last_axial_force = 0.0
+        self.last_plunge_depth = 0.0
+        self._spindle: Held[float] = Held()
+        self._pose: dict[int, tuple[Any, Any]] = {}
+        self._twist: dict[int, Any] = {}
+        self._nominal: dict[int, tuple[Any, Any]] = {}
+        self._force: dict[int, float] = {}
+
+    def _checked_pose(self, value: Any, what: str) -> tuple[Any, Any] | None:
+        p, quat = value
+        if not math.isfinite(float(np.sum(p))):
+            self.drop('nan', f'{what}: position {np.asarray(p).tolist()} is not finite')
+            return None
+        try:
+            R = rot_from_unit_quat(quat, f'{what} orientation')
+        except ValueError as exc:
+            self.drop('nan' if not math.isfinite(float(np.sum(quat))) else 'range', str(exc))
+            return None
+        return p, R
+
+    def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
+        if port == 'tcp_pose':
+            pose = self._checked_pose(value, '/tcp_pose')
+            if pose is None:
+                return []
+            self._pose[ns] = (pose[0], value[1])
+            return self._try(ns)
+        if port == 'tcp_twist':
+            if not math.isfinite(float(np.sum(value))):
+                self.drop('nan', f'/tcp_twist: {np.asarray(value).tolist()} is not finite')
+                return []
+            self._twist[ns] = value
+            return self._try(ns)
+        if port == 'tcp_pose_nominal':
+            pose = self._checked_pose(value, '/tcp_pose_nominal')
+            if pose is None:
+                return []
+            self._nominal[ns] = pose
+            return self._try_nominal(ns)
+        if port == 'spindle_speed':
+            if not math.isfinite(value):
+                self.drop('nan', f'/fsw/spindle_speed: {value} is not finite')
+                return []
+            self._spindle.put(ns, float(value))
+        return []
+
+    def _try(self, ns: int) -> list[Out]:
+        if ns not in self._pose or ns not in self._twist:
+            return []
+        (p, quat), V = self._pose.pop(ns), self._twist.pop(ns)
+        for d in (self._pose, self._twist):
+            for k in [k for k in d if k <= ns]:
+                del d[k]
+        speed = self._spindle.before(ns)
+        if speed is not None:
+            self.spindle_speed = speed
+        if self.last_ns is not None and ns <= self.last_ns:
+            return []
+        dt = FIRST_STEP_DT if self.last_ns is None else (ns - self.last_ns) * 1e-9
+        self.last_ns = ns
+        out, self.state = process_step(self.params, self.state, t=ns * 1e-9, p_WT=p,
+                                       quat_WT=quat, V_WT=V, spindle_speed=self.spindle_speed,
+                                       dt=dt)
+        F = out.F_T_T.copy()
+        n = out.n_W.tolist()
+        self.last_axial_force = -float(F[2])
+        self.last_plunge_depth = float(out.plunge_depth)
+        outs: list[Out] = [
+            ('wrench', ns, F),
+            ('contact_jacobian', ns, np.array([out.k_d, out.c_d, n[0], n[1], n[2], float(ns)])),
+            ('plunge_depth', ns, float(out.plunge_depth)),
+            ('tool_temperature', ns, (out.temperature - 273.15, 0.0))]
+        self._force = {ns: out.force_axial}
+        outs += self._try_nominal(ns)
+        if out.phase != self.phase:
+            self.phase = out.phase
+            outs.append(('phase', ns, out.phase))
+        if out.fault is not None and out.fault != self.fault:
+            self.fault = out.fault
+            self.note('error', f'process fault: {out.fault}')
+            outs.append(('fault', ns, out.fault))
+        return outs
+
+    def _try_nominal(self, ns: int) -> list[Out]:
+        if ns not in self._nominal or ns not in self._force:
+            return []
+        p, R = self._nominal.pop(ns)
+        for k in [k for k in self._nominal if k < ns]:
+            del self._nominal[k]
+        depth, grad = plunge_depth(self.params, p)
+        comp = compensated_depth(self.params, depth, grad, R[:, 2], self._force[ns])
+        return [('plunge_depth_nominal', ns, float(depth)),
+                ('plunge_depth_compensated', ns, float(comp))]

@@ -1,0 +1,116 @@
+"""Block of the ``robot_plant`` node: the flexible-joint plant as the cell's time master.
+
+Ports (topics in ``launch_scripts.graph.description``):
+
+- in ``command`` (JointState: IPO setpoint position [rad], velocity [rad/s]), ``wrench``
+  (wrench on the tool, tool frame [N, N·m]), ``contact_jacobian`` (``[k_d, c_d, n_x, n_y, n_z,
+  stamp_ns]``): all held; :meth:`PlantBlock.advance` integrates one exchange period with the
+  newest of each stamped strictly before the end of the period, each used once;
+- out, every exchange and stamped with the new sim time: ``clock``, ``joint_states`` (link
+  side), ``motor_states`` (motor side), ``tcp_pose``, ``tcp_pose_nominal``, ``tcp_twist``,
+  ``ft_wrench`` (F/T sensor, ft_sensor frame).
+
+A process wrench is paired with the linearisation stamped like it (between process messages
+the plant extrapolates the axial force with it: ``fsw_robot_sim.plant``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from fsw_robot_sim.description import RobotParams
+from fsw_robot_sim.plant import JointCommand, plant_init, plant_outputs, plant_step
+from fsw_robot_sim.plant import PlantNodeParams, PlantOutputs, PlantParams, ProcessWrench
+from launch_scripts.common.block import Block, Held, Out
+
+_JAC_KEPT = 8   # linearisations kept by stamp, waiting for their wrench
+
+
+def _finite(value: Any, n: int) -> bool:
+    arr = np.asarray(value)
+    return arr.shape == (n,) and math.isfinite(float(arr.sum()))
+
+
+class PlantBlock(Block):
+    """Wraps ``fsw_robot_sim.plant`` (see the module docstring)."""
+
+    inputs = ('command', 'wrench', 'contact_jacobian')
+    outputs = ('clock', 'joint_states', 'motor_states', 'tcp_pose', 'tcp_pose_nominal',
+               'tcp_twist', 'ft_wrench')
+
+    def __init__(self, robot: RobotParams, params: PlantParams,
+                 node_params: PlantNodeParams) -> None:
+        super().__init__()
+        self.robot, self.params, self.node_params = robot, params, node_params
+        self.state = plant_init(robot, params, np.array(params.initial_q))
+        self.exchange_ns = int(round(params.exchange_period * 1e9))
+        self.t_ns = 0
+        self.clamped_commands = 0
+        self.last: PlantOutputs | None = None
+        self._cmd: Held[JointCommand] = Held()
+        self._wrench: Held[Any] = Held()
+        self._jac: dict[int, Any] = {}
+
+    def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
+        if port == 'command':
+            q, v, _ = value
+            if not _finite(q, 6) or (len(v) and not _finite(v, 6)):
+                self.drop('nan', f'/joint_command: position {np.asarray(q).tolist()} velocity '
+                          f'{np.asarray(v).tolist()} must be 6 finite values')
+                return []
+            self._cmd.put(ns, JointCommand(t=ns * 1e-9, q=q, v=v if len(v) else np.zeros(6)))
+        elif port == 'wrench':
+            if not _finite(value, 6):
+                self.drop('nan', f'/fsw/wrench: {np.asarray(value).tolist()} is not finite')
+                return []
+            self._wrench.put(ns, value)
+        elif port == 'contact_jacobian':
+            if not _finite(value, 6):
+                self.drop('nan', f'/fsw/contact_jacobian: {np.asarray(value).tolist()} must be '
+                          '6 finite values')
+                return []
+            self._jac[int(value[5])] = value[:5]
+            for k in sorted(self._jac)[:-_JAC_KEPT]:
+                del self._jac[k]
+        return []
+
+    def start(self) -> list[Out]:
+        return self._outputs(plant_outputs(self.robot, self.params, self.state))
+
+    def advance(self) -> list[Out]:
+        """Integrate one exchange period with the newest inputs, then the outputs at the new
+        time."""
+        end = self.t_ns + self.exchange_ns
+        hit = self._cmd.take_new(end)
+        cmd = None if hit is None else hit[1]
+        wrench = None
+        got = self._wrench.take_new(end)
+        if got is not None:
+            ns, F = got
+            jac = self._jac.get(ns)
+            wrench = ProcessWrench(t=ns * 1e-9, F_T_T=F) if jac is None else ProcessWrench(
+                t=ns * 1e-9, F_T_T=F, k_d=float(jac[0]), c_d=float(jac[1]), n_W=jac[2:5])
+        out, self.state = plant_step(self.robot, self.params, self.state, command=cmd,
+                                     wrench=wrench, dt=self.params.exchange_period)
+        if out.clamped:
+            self.clamped_commands += 1
+            self.note('warning', 'joint command beyond the joint limits: clamped')
+        self.t_ns = end
+        return self._outputs(out)
+
+    def _outputs(self, o: PlantOutputs) -> list[Out]:
+        self.last = o
+        ns = self.t_ns
+        return [('clock', ns, None), ('joint_states', ns, (o.q, o.v, o.tau)),
+                ('motor_states', ns, (o.theta, o.theta_dot, o.tau_m)),
+                ('tcp_pose', ns, (o.p_WT, o.quat_WT)),
+                ('tcp_pose_nominal', ns, (o.p_WT_nominal, o.quat_WT_nominal)),
+                ('tcp_twist', ns, o.V_WT), ('ft_wrench', ns, o.F_S_S)]
+
+    def stats(self) -> dict[str, int]:
+        out = super().stats()
+        out['clamped_commands'] = self.clamped_commands
+        return out

@@ -1,0 +1,116 @@
+"""Block of the ``trajectory_generator`` node: KUKA-style program execution with RSI correction.
+
+Ports (topics in ``launch_scripts.graph.description``):
+
+- in ``clock``: trigger; at each command-cycle boundary ``t`` the generator steps;
+  ``correction`` (RSI correction, tool frame, absolute offset [m]) and ``motor_states``
+  (motor positions [rad]): held, the newest stamped strictly before ``t``;
+- out at ``t``: ``joint_command`` (position [rad], velocity [rad/s]), ``tcp_pose_programmed``
+  (world: the programmed TCP pose without the correction, the reference of path deviation),
+  and on program events ``spindle_speed`` [rad/s], ``force_reference`` [N], ``force_control``.
+
+The program (``program`` parameter) is checked before any motion: at construction with
+``start_from: q_start`` (a refused program is a start-up error), else at the first cycle that
+has a motor state (a refused program never moves; :attr:`TrajectoryBlock.refused` says why).
+:meth:`TrajectoryBlock.start_program` is the ``/trajectory_generator/start`` service (with
+``autostart: false``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from fsw_robot_sim.description import RobotParams
+from fsw_robot_sim.program import load_program, program_path
+from fsw_robot_sim.trajectory import check_program, trajectory_init, trajectory_start
+from fsw_robot_sim.trajectory import trajectory_step, TrajectoryNodeParams, TrajectoryParams
+from fsw_robot_sim.trajectory import TrajectoryState
+from launch_scripts.common.block import Block, Held, Out
+
+
+class TrajectoryBlock(Block):
+    """Wraps ``fsw_robot_sim.trajectory`` (see the module docstring)."""
+
+    inputs = ('clock', 'correction', 'motor_states')
+    outputs = ('joint_command', 'tcp_pose_programmed', 'spindle_speed', 'force_reference',
+               'force_control')
+
+    def __init__(self, robot: RobotParams, params: TrajectoryParams,
+                 node_params: TrajectoryNodeParams) -> None:
+        super().__init__()
+        self.robot, self.params, self.node_params = robot, params, node_params
+        self.program = load_program(program_path(node_params.program))
+        self.state: TrajectoryState | None = None
+        self.refused: str | None = None
+        self._run = node_params.autostart
+        self._corr: Held[Any] = Held()
+        self._motor: Held[Any] = Held()
+        if node_params.start_from == 'q_start':
+            self._plan(np.array(node_params.q_start), raise_errors=True)
+
+    def _plan(self, q0: Any, raise_errors: bool = False) -> None:
+        try:
+            planned = check_program(self.robot, self.program, self.params, q0)
+        except ValueError as exc:
+            if raise_errors:
+                raise
+            self.refused = f'program {self.program.source} refused: {exc}'
+            self.note('error', self.refused)
+            return
+        self.state = trajectory_init(self.robot, self.params, planned, q0, start=self._run)
+        self.note('info', f'program {self.program.name!r} checked: {planned.duration:.2f} s, '
+                  f'{len(planned.segments)} segments')
+
+    def start_program(self) -> tuple[bool, str]:
+        """The start service: ``(success, message)``."""
+        self._run = True
+        if self.state is not None:
+            self.state = trajectory_start(self.state)
+        return self.refused is None, self.refused or 'started'
+
+    def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
+        if port == 'clock':
+            return self._cycle(ns)
+        if port == 'correction':
+            if not math.isfinite(float(np.sum(value))):
+                self.drop('nan', f'/rsi/correction: {value.tolist()} is not finite')
+                return []
+            self._corr.put(ns, value)
+        elif port == 'motor_states':
+            q = value[0]
+            if len(q) != 6 or not math.isfinite(float(np.sum(q))):
+                self.drop('nan', f'/motor_states.position: {np.asarray(q).tolist()} must be 6 '
+                          'finite values')
+                return []
+            self._motor.put(ns, q)
+        return []
+
+    def _cycle(self, ns: int) -> list[Out]:
+        corr = self._corr.before(ns)
+        q_motor = self._motor.before(ns)
+        if self.state is None:
+            if q_motor is None or self.refused is not None:
+                return []
+            self._plan(q_motor)
+            if self.state is None:
+                return []
+        out, self.state = trajectory_step(self.robot, self.params, self.state, t=ns * 1e-9,
+                                          correction_T=corr, q_motor=q_motor)
+        if out.q_cmd is None or out.v_cmd is None:
+            return []
+        if out.correction_saturated:
+            self.note('warning', f'RSI correction saturated ({self.state.n_saturated} cycles '
+                      'so far)')
+        assert out.p_WT_prog is not None and out.quat_WT_prog is not None
+        outs: list[Out] = [('joint_command', ns, (out.q_cmd, out.v_cmd, ())),
+                           ('tcp_pose_programmed', ns, (out.p_WT_prog, out.quat_WT_prog))]
+        if out.spindle_speed is not None:
+            outs.append(('spindle_speed', ns, float(out.spindle_speed)))
+        if out.force_reference is not None:
+            outs.append(('force_reference', ns, float(out.force_reference)))
+        if out.force_control is not None:
+            outs.append(('force_control', ns, bool(out.force_control)))
+        return outs

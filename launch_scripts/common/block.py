@@ -1,0 +1,154 @@
+"""The block contract: a node's wiring as a pure object, and the stamp rule, written once.
+
+A *block* wraps a core for one node of the graph (``launch_scripts.graph.description``). It has
+named input and output ports; :meth:`Block.on_input` takes one decoded input (port, stamp
+[ns], value; see ``launch_scripts.common.codec`` for the values by message type) and returns the
+outputs it causes, ``[(port, stamp_ns, value), ...]``, in the order they are published. The
+time master's block also has :meth:`Block.start` (its t = 0 outputs) and :meth:`Block.advance`
+(one exchange period). Nothing else reaches a block: the rclpy node around it
+(``launch_scripts.ros.block_node``), the lockstep harness and the direct runner
+(``launch_scripts.graph.direct``) all drive the same code.
+
+**Stamp rule.** A block computing at sim time ``t`` is triggered by a message stamped ``t`` and
+uses its other inputs only if they are stamped strictly earlier than ``t`` (the newest such
+value: :class:`Held`). Within one exchange the order of arrivals then never matters, which
+makes a lockstep run and a direct run bit-identical. An event input (std_msgs, no stamp) counts
+as stamped with the receiving node's sim time.
+
+A block never logs and never raises on a bad input: it counts the drop by reason
+(:meth:`Block.drop`) and leaves a note (:attr:`Block.notes`, ``(level, text)``) that the node
+logs (throttled) and a direct run collects. Pure: no rclpy.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Generic, TypeVar
+
+V = TypeVar('V')
+#: One output: ``(port, stamp_ns, value)``.
+Out = tuple[str, int, Any]
+
+
+class Held(Generic[V]):
+    """Values of one input kept by stamp: the stamp rule's bookkeeping.
+
+    Values are put in stamp order (as sim time advances; an older stamp is inserted in its
+    place). :meth:`before` returns the newest value stamped strictly before ``ns`` and forgets
+    the older ones.
+    """
+
+    __slots__ = ('_ns', '_values', 'taken')
+
+    def __init__(self) -> None:
+        self._ns: list[int] = []
+        self._values: list[V] = []
+        self.taken = -1   # stamp of the value :meth:`take_new` returned last
+
+    def __len__(self) -> int:
+        return len(self._ns)
+
+    def put(self, ns: int, value: V) -> None:
+        """Keep ``value`` stamped ``ns``."""
+        stamps = self._ns
+        if not stamps or ns >= stamps[-1]:
+            stamps.append(ns)
+            self._values.append(value)
+            return
+        i = len(stamps)
+        while i and stamps[i - 1] > ns:
+            i -= 1
+        stamps.insert(i, ns)
+        self._values.insert(i, value)
+
+    def newest_before(self, ns: int) -> tuple[int, V] | None:
+        """``(stamp, value)`` of the newest value stamped strictly before ``ns`` (older ones
+        are forgotten; values with the same stamp stay), or None."""
+        stamps = self._ns
+        i = len(stamps)
+        while i and stamps[i - 1] >= ns:
+            i -= 1
+        if not i:
+            return None
+        best_ns, best = stamps[i - 1], self._values[i - 1]
+        j = i - 1
+        while j and stamps[j - 1] == best_ns:
+            j -= 1
+        if j:
+            del stamps[:j]
+            del self._values[:j]
+        return best_ns, best
+
+    def before(self, ns: int) -> V | None:
+        """The value of :meth:`newest_before`, or None."""
+        hit = self.newest_before(ns)
+        return None if hit is None else hit[1]
+
+    def take_new(self, ns: int) -> tuple[int, V] | None:
+        """:meth:`newest_before` if it is newer than the value taken last, else None."""
+        hit = self.newest_before(ns)
+        if hit is None or hit[0] == self.taken:
+            return None
+        self.taken = hit[0]
+        return hit
+
+    def newest(self) -> tuple[int, V] | None:
+        """The newest value kept, whatever its stamp."""
+        if not self._ns:
+            return None
+        return self._ns[-1], self._values[-1]
+
+    def clear(self) -> None:
+        """Forget every value (a time jump back)."""
+        self._ns.clear()
+        self._values.clear()
+        self.taken = -1
+
+
+class Block:
+    """Base of every block (see the module docstring).
+
+    Subclasses set :attr:`inputs` and :attr:`outputs` (port names) and implement
+    :meth:`on_input`; the time master also :meth:`start` and :meth:`advance`.
+    """
+
+    inputs: tuple[str, ...] = ()
+    outputs: tuple[str, ...] = ()
+
+    def __init__(self) -> None:
+        self.notes: list[tuple[str, str]] = []
+        self.dropped: dict[str, int] = {}
+
+    def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
+        """Take one input; return the outputs it causes."""
+        raise NotImplementedError
+
+    def start(self) -> list[Out]:
+        """The time master's outputs at t = 0."""
+        raise NotImplementedError(f'{type(self).__name__} is not a time master')
+
+    def advance(self) -> list[Out]:
+        """The time master's outputs after one exchange period."""
+        raise NotImplementedError(f'{type(self).__name__} is not a time master')
+
+    def note(self, level: str, text: str) -> None:
+        """Leave a message for the node's log (``level``: info, warning, error)."""
+        self.notes.append((level, text))
+
+    def drop(self, reason: str, text: str) -> None:
+        """Count a refused input under ``reason`` and note why."""
+        self.dropped[reason] = self.dropped.get(reason, 0) + 1
+        self.notes.append(('warning', f'dropped: {text}'))
+
+    @property
+    def bad_messages(self) -> int:
+        """Inputs refused so far, all reasons."""
+        return sum(self.dropped.values())
+
+    def stats(self) -> dict[str, int]:
+        """Integer counters for the run summary (``bad_messages`` and ``dropped_<reason>``)."""
+        out = {'bad_messages': self.bad_messages}
+        out.update({f'dropped_{k}': v for k, v in sorted(self.dropped.items())})
+        return out
+
+
+__all__ = ['Block', 'Held', 'Out']

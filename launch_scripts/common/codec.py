@@ -1,0 +1,224 @@
+"""Message values <-> CDR bytes for the cell's message types, one codec per topic.
+
+A block (``launch_scripts.common.block``) works with plain values; a codec turns a value and a
+stamp into the CDR bytes a node publishes and a bag stores (``launch_scripts.common.cdr``, byte
+for byte what rosbags' serialiser gives) and back. Values by type:
+
+==================================  ========================================================
+``rosgraph_msgs/msg/Clock``         None (the stamp is the time)
+``sensor_msgs/msg/JointState``      ``(position, velocity, effort)`` float64 arrays (6,) or (0,)
+``geometry_msgs/msg/PoseStamped``   ``(p (3,), quat (4,) [x, y, z, w])``
+``geometry_msgs/msg/TwistStamped``  array (6,) ``[v, w]``
+``geometry_msgs/msg/WrenchStamped`` array (6,) ``[f, tau]``
+``geometry_msgs/msg/Vector3Stamped`` array (3,)
+``sensor_msgs/msg/Temperature``     ``(temperature, variance)``
+``std_msgs/msg/Float64MultiArray``  array (n,) (empty layout)
+``std_msgs/msg/Float64`` / ``Bool`` / ``String``   float / bool / str
+==================================  ========================================================
+
+Decoding checks the structure — encapsulation, length, ``frame_id``, joint names and the
+lengths of the joint vectors — and raises :class:`~launch_scripts.common.errors.BadMessage`
+with the reason (``frame``, ``names``, ``length``, ``malformed``) and a one-line text; values
+(finite, within physical limits) are the block's to check. Pure: no rclpy.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from launch_scripts.common import cdr
+from launch_scripts.common.errors import BadMessage
+
+_NS = 1_000_000_000
+_TIME = struct.Struct('<iI')
+_U32 = struct.Struct('<I')
+_F64 = struct.Struct('<d')
+
+
+def _stamp_ns(raw: bytes, what: str) -> int:
+    if len(raw) < 12 or raw[:2] != b'\x00\x01':
+        raise BadMessage(f'{what}: not little-endian CDR of a stamped message', reason='malformed')
+    sec, nsec = _TIME.unpack_from(raw, 4)
+    return int(sec) * _NS + int(nsec)
+
+
+def _frame(raw: bytes, what: str) -> tuple[str, int]:
+    """(frame_id, offset after it, counted from the start of ``raw``)."""
+    if len(raw) < 16:
+        raise BadMessage(f'{what}: {len(raw)} bytes, too short for a Header', reason='malformed')
+    (n,) = _U32.unpack_from(raw, 12)
+    end = 16 + n
+    if n < 1 or end > len(raw):
+        raise BadMessage(f'{what}: bad frame_id length {n}', reason='malformed')
+    return raw[16:end - 1].decode('utf-8', 'replace'), end
+
+
+def _align(pos: int, size: int) -> int:
+    return pos + (-(pos - 4) % size)
+
+
+class Codec:
+    """Encoder and decoder of one topic (type, expected ``frame_id``, joint names)."""
+
+    def __init__(self, msgtype: str, *, topic: str = '', frame: str = '',
+                 names: Sequence[str] = ()) -> None:
+        self.msgtype, self.topic, self.frame = msgtype, topic or msgtype, frame
+        self.names = tuple(names)
+        kind = msgtype.rsplit('/', 1)[-1]
+        self.encode: Callable[[int, Any], bytes]
+        self.decode: Callable[[bytes], tuple[int, Any]]
+        n = {'PoseStamped': 7, 'TwistStamped': 6, 'WrenchStamped': 6, 'Vector3Stamped': 3,
+             'Temperature': 2}.get(kind)
+        if n is not None:
+            self._n = n
+            self._stamped = cdr.Stamped(frame, n)
+            self._floats = struct.Struct(f'<{n}d')
+            self.encode = self._enc_pose if n == 7 and kind == 'PoseStamped' else (
+                self._enc_temp if kind == 'Temperature' else self._enc_stamped)
+            self.decode = self._dec_stamped
+            self._split = kind
+        elif kind == 'JointState':
+            self._js = cdr.JointStates(frame, self.names)
+            self.encode = self._enc_js
+            self.decode = self._dec_js
+        elif kind == 'Clock':
+            self.encode, self.decode = self._enc_clock, self._dec_clock
+        elif kind == 'Float64':
+            self.encode, self.decode = self._enc_f64, self._dec_f64
+        elif kind == 'Bool':
+            self.encode, self.decode = self._enc_bool, self._dec_bool
+        elif kind == 'String':
+            self.encode, self.decode = self._enc_str, self._dec_str
+        elif kind == 'Float64MultiArray':
+            self.encode, self.decode = self._enc_multi, self._dec_multi
+        else:
+            raise ValueError(f'no codec for message type {msgtype!r}')
+
+    # --- stamped fixed-length types ----------------------------------------------------------
+
+    def _enc_stamped(self, ns: int, value: Any) -> bytes:
+        return self._stamped.pack(ns, value.tolist())
+
+    def _enc_pose(self, ns: int, value: Any) -> bytes:
+        p, quat = value
+        return self._stamped.pack(ns, p.tolist() + quat.tolist())
+
+    def _enc_temp(self, ns: int, value: Any) -> bytes:
+        return self._stamped.pack(ns, (float(value[0]), float(value[1])))
+
+    def _dec_stamped(self, raw: bytes) -> tuple[int, Any]:
+        what = self.topic
+        ns = _stamp_ns(raw, what)
+        frame, pos = _frame(raw, what)
+        if frame != self.frame:
+            raise BadMessage(f'{what}: frame_id {frame!r} is not {self.frame!r}', reason='frame')
+        pos = _align(pos, 8)
+        if len(raw) != pos + 8 * self._n:
+            raise BadMessage(f'{what}: {len(raw)} bytes, expected {pos + 8 * self._n}',
+                             reason='length')
+        vals = self._floats.unpack_from(raw, pos)
+        if self._split == 'PoseStamped':
+            return ns, (np.array(vals[:3]), np.array(vals[3:]))
+        if self._split == 'Temperature':
+            return ns, (vals[0], vals[1])
+        return ns, np.array(vals)
+
+    # --- JointState ------------------------------------------------------------------------
+
+    def _enc_js(self, ns: int, value: Any) -> bytes:
+        return self._js.pack(ns, *value)
+
+    def _dec_js(self, raw: bytes) -> tuple[int, Any]:
+        what = self.topic
+        ns = _stamp_ns(raw, what)
+        frame, pos = _frame(raw, what)
+        try:
+            pos = _align(pos, 4)
+            (count,) = _U32.unpack_from(raw, pos)
+            pos += 4
+            names = []
+            for _ in range(count):
+                pos = _align(pos, 4)
+                (n,) = _U32.unpack_from(raw, pos)
+                names.append(raw[pos + 4:pos + 3 + n].decode('utf-8', 'replace'))
+                pos += 4 + n
+            vectors = []
+            for _ in range(3):
+                pos = _align(pos, 4)
+                (n,) = _U32.unpack_from(raw, pos)
+                pos += 4
+                if n:
+                    pos = _align(pos, 8)
+                vectors.append(np.array(struct.unpack_from(f'<{n}d', raw, pos)))
+                pos += 8 * n
+        except struct.error:
+            raise BadMessage(f'{what}: truncated JointState', reason='malformed') from None
+        if tuple(names) != self.names:
+            raise BadMessage(f'{what}: joint names {names} are not {list(self.names)}',
+                             reason='names')
+        for key, vec in zip(('position', 'velocity', 'effort'), vectors):
+            if vec.size not in (0, len(self.names)):
+                raise BadMessage(f'{what}.{key}: expected {len(self.names)} values, '
+                                 f'got {vec.size}', reason='length')
+        return ns, (vectors[0], vectors[1], vectors[2])
+
+    # --- unstamped and small types ---------------------------------------------------------
+
+    def _enc_clock(self, ns: int, value: Any) -> bytes:
+        return cdr.clock(ns)
+
+    def _dec_clock(self, raw: bytes) -> tuple[int, Any]:
+        if len(raw) != 12:
+            raise BadMessage(f'{self.topic}: {len(raw)} bytes, a Clock has 12', reason='malformed')
+        return _stamp_ns(raw, self.topic), None
+
+    def _enc_f64(self, ns: int, value: Any) -> bytes:
+        return cdr.float64(value)
+
+    def _dec_f64(self, raw: bytes) -> tuple[int, Any]:
+        if len(raw) != 12:
+            raise BadMessage(f'{self.topic}: {len(raw)} bytes, a Float64 has 12',
+                             reason='malformed')
+        return 0, _F64.unpack_from(raw, 4)[0]
+
+    def _enc_bool(self, ns: int, value: Any) -> bytes:
+        return cdr.boolean(value)
+
+    def _dec_bool(self, raw: bytes) -> tuple[int, Any]:
+        if len(raw) != 5:
+            raise BadMessage(f'{self.topic}: {len(raw)} bytes, a Bool has 5', reason='malformed')
+        return 0, bool(raw[4])
+
+    def _enc_str(self, ns: int, value: Any) -> bytes:
+        return cdr.string(value)
+
+    def _dec_str(self, raw: bytes) -> tuple[int, Any]:
+        if len(raw) < 9:
+            raise BadMessage(f'{self.topic}: {len(raw)} bytes, too short', reason='malformed')
+        (n,) = _U32.unpack_from(raw, 4)
+        if 8 + n > len(raw) or n < 1:
+            raise BadMessage(f'{self.topic}: bad string length {n}', reason='malformed')
+        return 0, raw[8:8 + n - 1].decode('utf-8', 'replace')
+
+    def _enc_multi(self, ns: int, value: Any) -> bytes:
+        return cdr.float64_multi_array(value)
+
+    def _dec_multi(self, raw: bytes) -> tuple[int, Any]:
+        what = self.topic
+        try:
+            (dims,) = _U32.unpack_from(raw, 4)
+            if dims:
+                raise BadMessage(f'{what}: a layout with dimensions is not used',
+                                 reason='malformed')
+            (n,) = _U32.unpack_from(raw, 12)
+            pos = _align(16, 8) if n else 16
+            data = struct.unpack_from(f'<{n}d', raw, pos)
+        except struct.error:
+            raise BadMessage(f'{what}: truncated Float64MultiArray', reason='malformed') from None
+        return 0, np.array(data)
+
+
+__all__ = ['Codec']

@@ -1,0 +1,441 @@
+"""The cell's graph, written once: every node, every topic, who feeds whom.
+
+Everything that lists nodes, topics or joint names derives from this module: the runners
+(direct, lockstep, live), scenario loading, the recorder's default topic set, the bag
+catalogue, the generic node adapter, the ``ros2 run`` tests, the architecture diagram in
+``docs/architecture.md`` (:func:`mermaid`). Adding a node is a :class:`NodeSpec` here, a block
+next to its core and a params file in ``config/`` (``docs/architecture.md``, "Adding a node").
+
+A node's wiring is a pure *block* (``launch_scripts.common.block.Block``) with named ports; the
+:class:`NodeSpec` binds each port to a topic. An input is
+
+- ``trigger``: a message on it makes the block compute (and publish) at the message's stamp;
+- ``held``: kept by stamp; used at a later computation at ``t`` only if stamped strictly before
+  ``t`` (the stamp rule, ``launch_scripts.common.block.Held``);
+- ``event``: an on-change message without a stamp (std_msgs); it counts as stamped with the
+  receiving node's sim time and is then held like ``held``.
+
+This module is pure data (no rclpy, no cores): any layer may read it. Joint and frame names are
+facts of the robot; they are taken from ``fsw_robot_sim.description``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+import importlib
+from typing import Any, Iterable
+
+from fsw_robot_sim.description import JOINT_NAMES
+
+#: Message types whose CDR payload starts with a std_msgs/Header or a builtin Time.
+STAMPED_TYPES = frozenset({
+    'rosgraph_msgs/msg/Clock', 'sensor_msgs/msg/JointState', 'geometry_msgs/msg/PoseStamped',
+    'geometry_msgs/msg/TwistStamped', 'geometry_msgs/msg/WrenchStamped',
+    'geometry_msgs/msg/Vector3Stamped', 'sensor_msgs/msg/Temperature',
+})
+
+ROLES = ('trigger', 'held', 'event')
+QOS_KINDS = ('sensor', 'event', 'clock')
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One topic of the catalogue.
+
+    Attributes
+    ----------
+    name : str
+        Topic name.
+    msgtype : str
+        ROS type, e.g. ``sensor_msgs/msg/JointState``.
+    qos : str
+        QoS kind (``launch_scripts.ros.qos``): ``sensor`` (reliable, depth 100, volatile),
+        ``event`` (reliable, depth 1, transient local), ``clock`` (best effort, depth 1).
+    period : float or None
+        Publish period [s] with the default parameters; None: on change.
+    frame : str
+        ``header.frame_id`` of a stamped type ('' for JointState, whose names are checked).
+    doc : str
+        One line: what the message carries, with units.
+    sub_qos : str or None
+        QoS kind of the subscriptions when it differs from the offered one.
+    """
+
+    name: str
+    msgtype: str
+    qos: str
+    period: float | None
+    frame: str
+    doc: str
+    sub_qos: str | None = None
+
+    @property
+    def stamped(self) -> bool:
+        return self.msgtype in STAMPED_TYPES
+
+
+@dataclass(frozen=True)
+class Input:
+    """A block input port bound to a topic, with its role (see the module docstring)."""
+
+    port: str
+    topic: str
+    role: str
+
+
+@dataclass(frozen=True)
+class Output:
+    """A block output port bound to a topic."""
+
+    port: str
+    topic: str
+
+
+@dataclass(frozen=True)
+class Service:
+    """A service of a node: name, type (``std_srvs/srv/SetBool``), the block method it calls."""
+
+    name: str
+    srvtype: str
+    method: str
+
+
+@dataclass(frozen=True)
+class ParamGroup:
+    """A params dataclass a node declares (``module:Class``).
+
+    ``prefix`` is put before its field names in the node's parameters (``robot.``); ``source``
+    names the node whose resolved values of the same class a scenario copies into this node
+    (one source per fact: the robot description is resolved once, for the plant, and every node
+    that needs it takes the same values).
+    """
+
+    cls: str
+    prefix: str = ''
+    source: str | None = None
+
+    def load(self) -> type:
+        module, name = self.cls.split(':')
+        found: type = getattr(importlib.import_module(module), name)
+        return found
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of the graph.
+
+    Attributes
+    ----------
+    name : str
+        Node name (also its params-file section).
+    executable : str
+        Executable under ``lib/fsw_cell/`` (``ros2 run fsw_cell <executable>``).
+    entry : str
+        Its console-script target, ``module:function`` (setup.py is checked against it).
+    block : str
+        Block class, ``module:Class``.
+    params : tuple of ParamGroup
+        Params dataclasses, in the order the block takes them.
+    config : str or None
+        Params file in ``config/`` with the node's defaults.
+    seeds : tuple of (str, int)
+        ``(parameter, offset)``: seeded from the scenario seed plus offset.
+    inputs, outputs, services
+        Ports bound to topics, services bound to block methods.
+    time_master : bool
+        Owns sim time (publishes ``/clock``; ``advance()`` runs one exchange).
+    """
+
+    name: str
+    executable: str
+    entry: str
+    block: str
+    params: tuple[ParamGroup, ...]
+    config: str | None
+    inputs: tuple[Input, ...] = ()
+    outputs: tuple[Output, ...] = ()
+    services: tuple[Service, ...] = ()
+    seeds: tuple[tuple[str, int], ...] = ()
+    time_master: bool = False
+
+    def load_block(self) -> type:
+        module, name = self.block.split(':')
+        found: type = getattr(importlib.import_module(module), name)
+        return found
+
+    def param_classes(self) -> list[tuple[type, str]]:
+        """``(params dataclass, prefix)`` of each :class:`ParamGroup`, in order."""
+        return [(g.load(), g.prefix) for g in self.params]
+
+    def build_block(self, values: dict[str, Any]) -> Any:
+        """The node's block from its resolved parameters (unknown keys and bad values raise
+        ValueError naming node, key, value and range)."""
+        from launch_scripts.common.paramspec import build_many
+        params = build_many(self.param_classes(), values, where=self.name)
+        return self.load_block()(*params)
+
+    def input_topics(self) -> dict[str, Input]:
+        return {i.topic: i for i in self.inputs}
+
+    def output_topics(self) -> dict[str, str]:
+        """Output port -> topic."""
+        return {o.port: o.topic for o in self.outputs}
+
+
+@dataclass(frozen=True)
+class Tool:
+    """An executable that is not a node of the cell (recorder, player, the CLI)."""
+
+    executable: str
+    entry: str
+
+
+@dataclass(frozen=True)
+class Graph:
+    """Nodes (in the order a direct run lets them react within one exchange) and topics."""
+
+    nodes: tuple[NodeSpec, ...]
+    topics: tuple[TopicSpec, ...]
+    tools: tuple[Tool, ...] = field(default=())
+    #: ``(node, parameter)`` that a scenario's ``program`` sets.
+    program: tuple[str, str] = ('trajectory_generator', 'program')
+
+    def __post_init__(self) -> None:
+        names = [n.name for n in self.nodes]
+        if len(set(names)) != len(names):
+            raise ValueError(f'graph: duplicate node names in {names}')
+        catalogue = {t.name for t in self.topics}
+        producers: dict[str, str] = {}
+        for n in self.nodes:
+            for o in n.outputs:
+                if o.topic in producers:
+                    raise ValueError(f'graph: {o.topic} is published by both '
+                                     f'{producers[o.topic]} and {n.name}')
+                producers[o.topic] = n.name
+            for i in n.inputs:
+                if i.role not in ROLES:
+                    raise ValueError(f'graph: node {n.name} input {i.port}: role {i.role!r} '
+                                     f'is not one of {ROLES}')
+            for used in [i.topic for i in n.inputs] + [o.topic for o in n.outputs]:
+                if used not in catalogue:
+                    raise ValueError(f'graph: node {n.name} uses {used}, which is not in the '
+                                     'topic catalogue')
+        for t in self.topics:
+            if t.qos not in QOS_KINDS:
+                raise ValueError(f'graph: topic {t.name}: QoS kind {t.qos!r} is not one of '
+                                 f'{QOS_KINDS}')
+            if t.name not in producers:
+                raise ValueError(f'graph: topic {t.name} has no producer')
+        if sum(n.time_master for n in self.nodes) != 1:
+            raise ValueError('graph: exactly one node must be the time master')
+
+    # --- lookups ---------------------------------------------------------------------------
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(n.name for n in self.nodes)
+
+    def node(self, name: str) -> NodeSpec:
+        for n in self.nodes:
+            if n.name == name:
+                return n
+        raise KeyError(f'no node {name!r} in the graph; nodes: {", ".join(self.names)}')
+
+    @property
+    def time_master(self) -> NodeSpec:
+        return next(n for n in self.nodes if n.time_master)
+
+    def topic(self, name: str) -> TopicSpec:
+        for t in self.topics:
+            if t.name == name:
+                return t
+        raise KeyError(f'no topic {name!r} in the catalogue')
+
+    @property
+    def catalogue(self) -> dict[str, TopicSpec]:
+        return {t.name: t for t in self.topics}
+
+    def producer(self, topic: str) -> str:
+        return next(n.name for n in self.nodes for o in n.outputs if o.topic == topic)
+
+    def consumers(self, topic: str) -> list[tuple[str, Input]]:
+        """``(node, input)`` of every subscription of ``topic``, in node order."""
+        return [(n.name, i) for n in self.nodes for i in n.inputs if i.topic == topic]
+
+    def executables(self) -> dict[str, str]:
+        """Executable -> console-script target, nodes and tools."""
+        out = {n.executable: n.entry for n in self.nodes}
+        out.update({t.executable: t.entry for t in self.tools})
+        return out
+
+    # --- building --------------------------------------------------------------------------
+
+    def with_node(self, node: NodeSpec, topics: Iterable[TopicSpec] = (), *,
+                  after: str | None = None) -> Graph:
+        """This graph plus ``node`` (placed after node ``after``, default last) and its new
+        topics."""
+        nodes = list(self.nodes)
+        at = len(nodes) if after is None else self.names.index(after) + 1
+        nodes.insert(at, node)
+        return replace(self, nodes=tuple(nodes), topics=self.topics + tuple(topics))
+
+
+def codec(topic: TopicSpec) -> Any:
+    """The :class:`~launch_scripts.common.codec.Codec` of a catalogue topic (its type, frame
+    and, for JointState, the robot's joint names)."""
+    from launch_scripts.common.codec import Codec
+    names = JOINT_NAMES if topic.msgtype == 'sensor_msgs/msg/JointState' else ()
+    return Codec(topic.msgtype, topic=topic.name, frame=topic.frame, names=names)
+
+
+def mermaid(graph: Graph) -> str:
+    """A Mermaid flowchart of ``graph``: one box per node, one edge per subscription, labelled
+    with the topic; held and event inputs are dashed (they never trigger a computation)."""
+    lines = ['flowchart LR']
+    for n in graph.nodes:
+        lines.append(f'  {n.name}["{n.name}"]')
+    for n in graph.nodes:
+        for i in n.inputs:
+            src = graph.producer(i.topic)
+            arrow = '-->' if i.role == 'trigger' else '-.->'
+            lines.append(f'  {src} {arrow}|{i.topic}| {n.name}')
+    return '\n'.join(lines) + '\n'
+
+
+def _t(name: str, msgtype: str, qos: str, period: float | None, frame: str, doc: str,
+       sub_qos: str | None = None) -> TopicSpec:
+    return TopicSpec(name, msgtype, qos, period, frame, doc, sub_qos)
+
+
+_EX = 0.004   # exchange period [s] (robot_plant.exchange_period default)
+_RSI = 0.004  # RSI cycle [s] (force_controller.rsi_period default)
+_CMD = 0.004  # command cycle [s]: IPO_FAST while RSI runs
+
+TOPICS: tuple[TopicSpec, ...] = (
+    # In the order of the bags' channels (a channel id is part of every message record).
+    _t('/clock', 'rosgraph_msgs/msg/Clock', 'sensor', _EX, '',
+       "sim time, offered reliable; subscribed best effort so that a bag player's clock "
+       'matches too', sub_qos='clock'),
+    _t('/joint_command', 'sensor_msgs/msg/JointState', 'sensor', _CMD, '',
+       'IPO setpoint: position [rad], velocity [rad/s]'),
+    _t('/joint_states', 'sensor_msgs/msg/JointState', 'sensor', _EX, '',
+       'link side: position [rad], velocity [rad/s], effort = joint torque [N*m]'),
+    _t('/motor_states', 'sensor_msgs/msg/JointState', 'sensor', _EX, '',
+       'motor side in joint units: position [rad], velocity [rad/s], motor torque [N*m]'),
+    _t('/tcp_pose', 'geometry_msgs/msg/PoseStamped', 'sensor', _EX, 'world',
+       'actual (deflected) TCP pose [m, unit quaternion]'),
+    _t('/tcp_twist', 'geometry_msgs/msg/TwistStamped', 'sensor', _EX, 'world',
+       'TCP twist [m/s, rad/s]'),
+    _t('/tcp_pose_nominal', 'geometry_msgs/msg/PoseStamped', 'sensor', _EX, 'world',
+       'rigid FK of the motor angles: the pose the controller believes [m]'),
+    _t('/tcp_pose_programmed', 'geometry_msgs/msg/PoseStamped', 'sensor', _CMD, 'world',
+       'programmed TCP pose without the RSI correction: the reference of path deviation [m]'),
+    _t('/fsw/wrench', 'geometry_msgs/msg/WrenchStamped', 'sensor', _EX, 'tool',
+       'wrench the process exerts on the tool, about the pin tip [N, N*m]'),
+    _t('/fsw/contact_jacobian', 'std_msgs/msg/Float64MultiArray', 'sensor', _EX, '',
+       '[k_d N/m, c_d N*s/m, n_x, n_y, n_z, stamp_ns]: local linearisation of the axial force'),
+    _t('/fsw/plunge_depth', 'std_msgs/msg/Float64', 'sensor', _EX, '',
+       'true plunge depth [m], > 0 inside the material'),
+    _t('/fsw/plunge_depth_nominal', 'std_msgs/msg/Float64', 'sensor', _EX, '',
+       'plunge depth from the nominal (motor-side) pose [m]'),
+    _t('/fsw/plunge_depth_compensated', 'std_msgs/msg/Float64', 'sensor', _EX, '',
+       'nominal plunge depth corrected by the robot compliance [m]'),
+    _t('/fsw/phase', 'std_msgs/msg/String', 'event', None, '',
+       'approach, plunge, dwell, weld, retract, done'),
+    _t('/fsw/fault', 'std_msgs/msg/String', 'event', None, '',
+       'latched process fault text (e.g. plunge through)'),
+    _t('/fsw/tool_temperature', 'sensor_msgs/msg/Temperature', 'sensor', _EX, 'tool',
+       'tool temperature [degC]'),
+    _t('/fsw/spindle_speed', 'std_msgs/msg/Float64', 'event', None, '', 'spindle speed [rad/s]'),
+    _t('/fsw/force_control_enable', 'std_msgs/msg/Bool', 'event', None, '',
+       'program event: force control on/off'),
+    _t('/ft_sensor/wrench', 'geometry_msgs/msg/WrenchStamped', 'sensor', _EX, 'ft_sensor',
+       'measured wrench on the tool (noise, bias, filter) [N, N*m]'),
+    _t('/fsw/force_reference', 'std_msgs/msg/Float64', 'event', None, '',
+       'axial force reference [N]'),
+    _t('/rsi/correction', 'geometry_msgs/msg/Vector3Stamped', 'sensor', _RSI, 'tool',
+       'absolute TCP offset [m] in the tool frame'),
+    _t('/force_controller/state', 'std_msgs/msg/String', 'sensor', _RSI, '',
+       'JSON: law, mode, fault, saturation, counters'),
+)
+
+CELL = Graph(
+    nodes=(
+        NodeSpec(
+            name='robot_plant', executable='robot_plant',
+            entry='fsw_robot_sim.plant_node:main',
+            block='fsw_robot_sim.plant_block:PlantBlock',
+            params=(ParamGroup('fsw_robot_sim.description:RobotParams'),
+                    ParamGroup('fsw_robot_sim.plant:PlantParams'),
+                    ParamGroup('fsw_robot_sim.plant:PlantNodeParams')),
+            config='robot_kr500_2mt.yaml', seeds=(('ft_seed', 0),), time_master=True,
+            inputs=(Input('command', '/joint_command', 'held'),
+                    Input('wrench', '/fsw/wrench', 'held'),
+                    Input('contact_jacobian', '/fsw/contact_jacobian', 'held')),
+            outputs=(Output('clock', '/clock'), Output('joint_states', '/joint_states'),
+                     Output('motor_states', '/motor_states'), Output('tcp_pose', '/tcp_pose'),
+                     Output('tcp_pose_nominal', '/tcp_pose_nominal'),
+                     Output('tcp_twist', '/tcp_twist'),
+                     Output('ft_wrench', '/ft_sensor/wrench'))),
+        NodeSpec(
+            name='fsw_process', executable='fsw_process',
+            entry='fsw_process_model.process_node:main',
+            block='fsw_process_model.process_block:ProcessBlock',
+            params=(ParamGroup('fsw_process_model.params:ProcessParams'),),
+            config='process_aa6061.yaml', seeds=(('seed', 1),),
+            inputs=(Input('tcp_pose', '/tcp_pose', 'trigger'),
+                    Input('tcp_twist', '/tcp_twist', 'trigger'),
+                    Input('tcp_pose_nominal', '/tcp_pose_nominal', 'trigger'),
+                    Input('spindle_speed', '/fsw/spindle_speed', 'event')),
+            outputs=(Output('wrench', '/fsw/wrench'),
+                     Output('contact_jacobian', '/fsw/contact_jacobian'),
+                     Output('plunge_depth', '/fsw/plunge_depth'),
+                     Output('tool_temperature', '/fsw/tool_temperature'),
+                     Output('plunge_depth_nominal', '/fsw/plunge_depth_nominal'),
+                     Output('plunge_depth_compensated', '/fsw/plunge_depth_compensated'),
+                     Output('phase', '/fsw/phase'), Output('fault', '/fsw/fault'))),
+        NodeSpec(
+            name='force_controller', executable='force_controller',
+            entry='fsw_force_controller.controller_node:main',
+            block='fsw_force_controller.controller_block:ControllerBlock',
+            params=(ParamGroup('fsw_force_controller.law:ControllerParams'),
+                    ParamGroup('fsw_force_controller.design:DesignSpec'),
+                    ParamGroup('fsw_force_controller.loop_model:LoopParams')),
+            config='force_controller.yaml',
+            inputs=(Input('ft_wrench', '/ft_sensor/wrench', 'trigger'),
+                    Input('clock', '/clock', 'trigger'),
+                    Input('force_reference', '/fsw/force_reference', 'event'),
+                    Input('enable', '/fsw/force_control_enable', 'event'),
+                    Input('fault', '/fsw/fault', 'event')),
+            outputs=(Output('correction', '/rsi/correction'),
+                     Output('state', '/force_controller/state')),
+            services=(Service('/force_controller/enable', 'std_srvs/srv/SetBool',
+                              'set_enabled'),)),
+        NodeSpec(
+            name='trajectory_generator', executable='trajectory_generator',
+            entry='fsw_robot_sim.trajectory_node:main',
+            block='fsw_robot_sim.trajectory_block:TrajectoryBlock',
+            params=(ParamGroup('fsw_robot_sim.description:RobotParams', prefix='robot.',
+                               source='robot_plant'),
+                    ParamGroup('fsw_robot_sim.trajectory:TrajectoryParams'),
+                    ParamGroup('fsw_robot_sim.trajectory:TrajectoryNodeParams')),
+            config='trajectory_generator.yaml',
+            inputs=(Input('clock', '/clock', 'trigger'),
+                    Input('correction', '/rsi/correction', 'held'),
+                    Input('motor_states', '/motor_states', 'held')),
+            outputs=(Output('joint_command', '/joint_command'),
+                     Output('tcp_pose_programmed', '/tcp_pose_programmed'),
+                     Output('spindle_speed', '/fsw/spindle_speed'),
+                     Output('force_reference', '/fsw/force_reference'),
+                     Output('force_control', '/fsw/force_control_enable')),
+            services=(Service('/trajectory_generator/start', 'std_srvs/srv/Trigger',
+                              'start_program'),)),
+    ),
+    topics=TOPICS,
+    tools=(Tool('bag_recorder', 'launch_scripts.bags.recorder_node:main'),
+           Tool('bag_player', 'launch_scripts.bags.player_node:main'),
+           Tool('fsw-cell', 'launch_scripts.app.cli:main')),
+)
+
+__all__ = ['CELL', 'codec', 'Graph', 'Input', 'JOINT_NAMES', 'NodeSpec', 'Output', 'ParamGroup',
+           'Service', 'STAMPED_TYPES', 'TOPICS', 'TopicSpec', 'Tool', 'mermaid']

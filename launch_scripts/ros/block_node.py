@@ -1,0 +1,228 @@
+"""The one rclpy node of the cell: a thin adapter around a block, built from its NodeSpec.
+
+For the node's :class:`~launch_scripts.graph.description.NodeSpec` the adapter declares the
+parameters of its params dataclasses (read-only, with ranges: ``launch_scripts.ros.params``),
+builds the block, subscribes every input topic *raw* (the CDR bytes), decodes them with the
+topic's codec (``launch_scripts.graph.description.codec``: type, frame, joint names checked),
+passes ``(port, stamp, value)`` to the block, and publishes what the block returns as CDR bytes
+(no message objects). An event input (no stamp) is stamped with the node's sim time. A message
+the codec refuses is dropped and counted by reason in the block; the block's notes are logged
+(throttled to one a second per level). Services call the block methods the NodeSpec names.
+
+QoS (``launch_scripts.ros.qos``): publishers offer the topic's kind (``sensor``: reliable depth
+100, ``event``: transient local, ``clock``: best effort); subscriptions use the same, except
+where the catalogue says otherwise (``/clock`` is subscribed best effort so that both the
+plant's reliable clock and a bag player's best-effort clock match).
+
+:class:`TimeMasterNode` adds what the time master needs: :meth:`~TimeMasterNode.advance` for the
+lockstep harness, and in live mode a wall-clock timer that paces it, started once the graph
+has matched its outputs.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, ClassVar
+
+from rclpy.clock import Clock, ClockType
+
+from launch_scripts.common.errors import BadMessage
+from launch_scripts.graph.description import CELL, codec, Graph, NodeSpec
+from launch_scripts.ros import qos
+from launch_scripts.ros.msgconv import msg_class
+from launch_scripts.ros.node import CountingNode
+from launch_scripts.ros.params import declare_params
+
+_QOS = {'sensor': qos.SENSOR, 'event': qos.EVENT, 'clock': qos.CLOCK}
+
+
+class BlockNode(CountingNode):
+    """A node of ``graph`` named :attr:`node_name` (or ``spec``) around its block.
+
+    Parameters
+    ----------
+    spec : NodeSpec, optional
+        The node; default ``graph.node(node_name)``.
+    graph : Graph
+        Where the topics are described (default the cell).
+    **node_kwargs
+        Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``, ...).
+    """
+
+    node_name: ClassVar[str] = ''
+
+    def __init__(self, spec: NodeSpec | None = None, *, graph: Graph = CELL,
+                 **node_kwargs: Any) -> None:
+        spec = spec or graph.node(self.node_name)
+        super().__init__(spec.name, **node_kwargs)
+        self.spec = spec
+        self.block = spec.load_block()(*declare_params(self, *spec.param_classes()))
+        catalogue = graph.catalogue
+        self._pub: dict[str, tuple[Any, Callable[[int, Any], bytes]]] = {}
+        for out in spec.outputs:
+            t = catalogue[out.topic]
+            pub = self.create_publisher(msg_class(t.msgtype), out.topic, _QOS[t.qos])
+            self._pub[out.port] = (pub, codec(t).encode)
+        for inp in spec.inputs:
+            t = catalogue[inp.topic]
+            self.create_subscription(msg_class(t.msgtype), inp.topic,
+                                     self._callback(inp.port, codec(t).decode,
+                                                    inp.role == 'event'),
+                                     _QOS[t.sub_qos or t.qos], raw=True)
+        for srv in spec.services:
+            self._service(srv.name, srv.srvtype, getattr(self.block, srv.method))
+        self._log_notes()
+
+    def _callback(self, port: str, decode: Callable[[bytes], tuple[int, Any]],
+                  event: bool) -> Callable[[bytes], None]:
+        block = self.block
+
+        def on_message(raw: bytes) -> None:
+            try:
+                ns, value = decode(raw)
+            except BadMessage as exc:
+                block.drop(exc.reason, str(exc))
+                self._log_notes()
+                return
+            if event:
+                ns = self.get_clock().now().nanoseconds
+            self.publish_outputs(block.on_input(port, ns, value))
+        return on_message
+
+    def _service(self, name: str, srvtype: str, method: Callable[..., tuple[bool, str]]
+                 ) -> None:
+        cls = msg_class(srvtype)
+        takes_data = srvtype.endswith('/SetBool')
+
+        def on_request(request: Any, response: Any) -> Any:
+            ok, text = method(bool(request.data)) if takes_data else method()
+            response.success, response.message = ok, text
+            self._log_notes()
+            return response
+        self.create_service(cls, name, on_request)
+
+    def publish_outputs(self, outs: list[tuple[str, int, Any]]) -> None:
+        """Publish the block's outputs (CDR bytes) and log its notes."""
+        pubs = self._pub
+        for port, ns, value in outs:
+            pub, encode = pubs[port]
+            pub.publish(encode(ns, value))
+        if self.block.notes:
+            self._log_notes()
+
+    def _log_notes(self) -> None:
+        log = self.get_logger()
+        for level, text in self.block.notes:
+            if level == 'error':
+                log.error(text, throttle_duration_sec=1.0)
+            elif level == 'warning':
+                log.warning(text, throttle_duration_sec=1.0)
+            else:
+                log.info(text)
+        self.block.notes.clear()
+
+    @property
+    def bad_messages(self) -> int:
+        return int(self.block.bad_messages)
+
+    def stats(self) -> dict[str, int]:
+        out: dict[str, int] = self.block.stats()
+        return out
+
+
+class TimeMasterNode(BlockNode):
+    """The time master's node: :meth:`advance` for lockstep, a paced timer in live mode.
+
+    Live mode (``lockstep: false``): once every output topic has ``wait_for_subscribers``
+    matched subscriptions and all together ``wait_for_matches`` (the live runner counts them in
+    the graph), the node publishes t = 0 and a steady-clock timer advances one exchange period
+    every ``exchange_period / real_time_factor`` of wall time until ``stop_at``. A step more
+    than one period after its slot is *late*: counted, and the slots re-anchored (sim time falls
+    behind instead of bursting).
+    """
+
+    def __init__(self, spec: NodeSpec | None = None, **kwargs: Any) -> None:
+        super().__init__(spec, **kwargs)
+        npar = self.block.node_params
+        self.late_steps = self.paced_steps = 0
+        self.max_late_us = 0
+        self._paced_first: float | None = None
+        self._paced_last = 0.0
+        self._started = npar.lockstep or (npar.wait_for_subscribers == 0
+                                          and npar.wait_for_matches == 0)
+        self._matched_at: float | None = None
+        if self._started:
+            self.publish_initial()
+        if not npar.lockstep:
+            self._period = self.block.params.exchange_period / npar.real_time_factor
+            self._deadline: float | None = None  # anchored by the first paced step
+            self.create_timer(self._period, self._on_timer,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    @property
+    def t_ns(self) -> int:
+        return int(self.block.t_ns)
+
+    def advance(self) -> None:
+        """One exchange period (the lockstep harness's step)."""
+        self.publish_outputs(self.block.advance())
+
+    def publish_initial(self) -> None:
+        """Publish the t = 0 state (and /clock = 0)."""
+        self.publish_outputs(self.block.start())
+
+    def _on_timer(self) -> None:
+        npar = self.block.node_params
+        if not self._started:
+            counts = [p.get_subscription_count() for p, _ in self._pub.values()]
+            if min(counts) < npar.wait_for_subscribers or sum(counts) < npar.wait_for_matches:
+                self._matched_at = None
+                return
+            # A topic with several readers passes at its first match: give the others a moment
+            # (endpoint discovery reaches every participant at about the same time).
+            now = time.monotonic()
+            if self._matched_at is None:
+                self._matched_at = now
+            if now - self._matched_at < 1.0:
+                return
+            self._started = True
+            self.publish_initial()
+            return
+        stop_ns = int(round(npar.stop_at * 1e9))
+        if stop_ns and self.t_ns >= stop_ns:
+            return
+        now = time.monotonic()
+        if self._deadline is None:
+            self._deadline = now
+        elif now > self._deadline + self._period:
+            self.late_steps += 1
+            self.max_late_us = max(self.max_late_us, int((now - self._deadline) * 1e6))
+            self._deadline = now
+        self._deadline += self._period
+        if self._paced_first is None:
+            self._paced_first = now
+        self._paced_last = now
+        self.paced_steps += 1
+        self.advance()
+
+    @property
+    def paced_wall_us(self) -> int:
+        """Wall time [µs] from the first to the last paced step (``paced_steps - 1`` exchange
+        periods of sim time went by in it)."""
+        if self._paced_first is None:
+            return 0
+        return int(round((self._paced_last - self._paced_first) * 1e6))
+
+    def stats(self) -> dict[str, int]:
+        out = super().stats()
+        out.update(late_steps=self.late_steps, paced_steps=self.paced_steps,
+                   paced_wall_us=self.paced_wall_us, max_late_us=self.max_late_us)
+        return out
+
+
+def node_class(spec: NodeSpec) -> type[BlockNode]:
+    """The adapter class for ``spec`` (the time master's or the plain one)."""
+    return TimeMasterNode if spec.time_master else BlockNode
+
+
+__all__ = ['BlockNode', 'node_class', 'TimeMasterNode']
