@@ -16,14 +16,15 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 
+from launch_scripts.graph.description import CELL
+
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
-# The entity each node creates last in its constructor: seeing it means construction is done
-# (a SIGINT during construction would be a different test).
-READY = {'robot_plant': ('sub', '/fsw/contact_jacobian'),
-         'trajectory_generator': ('srv', '/trajectory_generator/start'),
-         'fsw_process': ('sub', '/fsw/spindle_speed'),
-         'force_controller': ('srv', '/force_controller/enable')}
+# The entity each cell node creates last in its constructor (the generic adapter makes the
+# subscriptions, then the services): seeing it means construction is done (a SIGINT during
+# construction would be a different test).
+READY = {n.executable: ('srv', n.services[-1].name) if n.services else
+         ('sub', n.inputs[-1].topic) for n in CELL.nodes}
 
 
 def _entities(watcher, kind, node_name):
@@ -32,27 +33,25 @@ def _entities(watcher, kind, node_name):
     return {name for name, _ in get(node_name, '/')}
 
 
-# DESIGN.md §5: executable -> node it creates (None: a CLI without a node).
-EXPECTED = {
-    'robot_plant': 'robot_plant',
-    'trajectory_generator': 'trajectory_generator',
-    'fsw_process': 'fsw_process',
-    'force_controller': 'force_controller',
-    'bag_recorder': 'bag_recorder',
-    'bag_player': 'bag_player',
-    'fsw-cell': None,
-}
+# Executable -> node it creates (None: a CLI without a node), from the graph description.
+EXPECTED = {n.executable: n.name for n in CELL.nodes}
+EXPECTED.update({t.executable: t.node for t in CELL.tools})
+
+
+def _setup_py_executables() -> dict[str, str]:
+    """setup.py's literal EXECUTABLES table: executable -> ``module:function``."""
+    text = (REPO / 'setup.py').read_text()
+    return dict(re.findall(r"^    '([\w-]+)': '([\w.]+:\w+)',$", text, re.M))
 
 
 def _entry_points() -> list[str]:
-    """Executables of setup.py's EXECUTABLES whose module exists (setup.py installs these)."""
-    text = (REPO / 'setup.py').read_text()
-    names = []
-    for exe, module in re.findall(r"^    '([\w-]+)': '([\w.]+):main',$", text, re.M):
-        assert exe in EXPECTED, f'{exe} is not an executable of DESIGN.md §5'
-        if (REPO / (module.replace('.', '/') + '.py')).exists():
-            names.append(exe)
-    return names
+    """Executables of setup.py whose module exists (setup.py installs these)."""
+    return [exe for exe, target in _setup_py_executables().items()
+            if (REPO / (target.split(':')[0].replace('.', '/') + '.py')).exists()]
+
+
+def test_setup_py_entry_points_are_the_graph_descriptions_executables():
+    assert _setup_py_executables() == CELL.executables()
 
 
 @pytest.fixture(scope='module')

@@ -12,8 +12,10 @@ A node's wiring is a pure *block* (``launch_scripts.common.block.Block``) with n
 - ``trigger``: a message on it makes the block compute (and publish) at the message's stamp;
 - ``held``: kept by stamp; used at a later computation at ``t`` only if stamped strictly before
   ``t`` (the stamp rule, ``launch_scripts.common.block.Held``);
-- ``event``: an on-change message without a stamp (std_msgs); it counts as stamped with the
-  receiving node's sim time and is then held like ``held``.
+- ``event``: an on-change message (a program or process event), held like ``held``.
+
+A message of a type without a stamp (std_msgs) counts as stamped with the receiving node's sim
+time (in a direct run: the sim time of the exchange that published it).
 
 This module is pure data (no rclpy, no cores): any layer may read it. Joint and frame names are
 facts of the robot; they are taken from ``fsw_robot_sim.description``.
@@ -184,10 +186,12 @@ class NodeSpec:
 
 @dataclass(frozen=True)
 class Tool:
-    """An executable that is not a node of the cell (recorder, player, the CLI)."""
+    """An executable that is not a node of the cell (recorder, player, the CLI): its
+    console-script target and the node it creates (None: a command without a node)."""
 
     executable: str
     entry: str
+    node: str | None = None
 
 
 @dataclass(frozen=True)
@@ -432,8 +436,8 @@ CELL = Graph(
                               'start_program'),)),
     ),
     topics=TOPICS,
-    tools=(Tool('bag_recorder', 'launch_scripts.bags.recorder_node:main'),
-           Tool('bag_player', 'launch_scripts.bags.player_node:main'),
+    tools=(Tool('bag_recorder', 'launch_scripts.bags.recorder_node:main', 'bag_recorder'),
+           Tool('bag_player', 'launch_scripts.bags.player_node:main', 'bag_player'),
            Tool('fsw-cell', 'launch_scripts.app.cli:main')),
 )
 

@@ -5,7 +5,8 @@ parameters of its params dataclasses (read-only, with ranges: ``launch_scripts.r
 builds the block, subscribes every input topic *raw* (the CDR bytes), decodes them with the
 topic's codec (``launch_scripts.graph.description.codec``: type, frame, joint names checked),
 passes ``(port, stamp, value)`` to the block, and publishes what the block returns as CDR bytes
-(no message objects). An event input (no stamp) is stamped with the node's sim time. A message
+(no message objects). A message of a type without a stamp (std_msgs) is stamped with the node's
+sim time at receipt. A message
 the codec refuses is dropped and counted by reason in the block; the block's notes are logged
 (throttled to one a second per level). Services call the block methods the NodeSpec names.
 
@@ -66,15 +67,14 @@ class BlockNode(CountingNode):
         for inp in spec.inputs:
             t = catalogue[inp.topic]
             self.create_subscription(msg_class(t.msgtype), inp.topic,
-                                     self._callback(inp.port, codec(t).decode,
-                                                    inp.role == 'event'),
+                                     self._callback(inp.port, codec(t).decode, not t.stamped),
                                      _QOS[t.sub_qos or t.qos], raw=True)
         for srv in spec.services:
             self._service(srv.name, srv.srvtype, getattr(self.block, srv.method))
         self._log_notes()
 
     def _callback(self, port: str, decode: Callable[[bytes], tuple[int, Any]],
-                  event: bool) -> Callable[[bytes], None]:
+                  at_receipt: bool) -> Callable[[bytes], None]:
         block = self.block
 
         def on_message(raw: bytes) -> None:
@@ -84,7 +84,7 @@ class BlockNode(CountingNode):
                 block.drop(exc.reason, str(exc))
                 self._log_notes()
                 return
-            if event:
+            if at_receipt:  # a type without a stamp: the node's sim time stamps it
                 ns = self.get_clock().now().nanoseconds
             self.publish_outputs(block.on_input(port, ns, value))
         return on_message
