@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 import time
+from typing import Any
 
 import rclpy
 from rclpy.duration import Duration
@@ -59,7 +60,7 @@ class BagPlayerNode(CountingNode):
         else:
             self.get_logger().warning("no bag given (parameter 'bag'): nothing to play")
         inverse = {v: k for k, v in parse_remaps(self.params.remap).items()}
-        self._pubs = {}
+        self._pubs: dict[str, Any] = {}
         for e in self.events:
             if e.topic not in self._pubs:
                 kind = TOPICS.get(inverse.get(e.topic, e.topic), ('', 'sensor'))[1]

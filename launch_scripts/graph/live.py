@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Any
 
 from launch_scripts.bags.catalogue import TOPICS
 from launch_scripts.graph.progress import Progress
@@ -73,8 +74,11 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     rclpy.init(context=ctx)
     watcher = rclpy.create_node('fsw_cell_run', context=ctx)
     sim = [0.0]
-    watcher.create_subscription(Clock, '/clock', lambda m: sim.__setitem__(
-        0, m.clock.sec + 1e-9 * m.clock.nanosec), qos.CLOCK)
+    clock_topic = next(o.topic for o in master.outputs if o.port == 'clock')
+
+    def on_clock(m: Any) -> None:
+        sim[0] = m.clock.sec + 1e-9 * m.clock.nanosec
+    watcher.create_subscription(Clock, clock_topic, on_clock, qos.CLOCK)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(watcher)
     interrupted = False

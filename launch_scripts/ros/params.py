@@ -103,7 +103,7 @@ def declare_params(node: Node, *classes: type | tuple[type, str]) -> tuple[Any, 
                                ignore_override=True)
         i, field_name = owner[name]
         values[i][field_name] = value
-    out = []
+    out: list[Any] = []
     for i, (cls, _) in enumerate(groups):
         try:
             out.append(build(cls, values[i], where=where))
