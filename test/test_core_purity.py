@@ -1,7 +1,8 @@
 """Pure cores (STYLE.md): every core module imports without pulling in rclpy.
 
-The set of non-core modules is the one excluded from strict mypy in setup.cfg, so the two checks
-cannot drift apart; a new core module joins this test by existing.
+The set of non-core modules is the one setup.cfg type-checks without the strict flags (the
+modules that touch rclpy), so the two checks cannot drift apart; a new core module joins this
+test by existing.
 """
 
 from __future__ import annotations
@@ -18,16 +19,26 @@ REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ('fsw_robot_sim', 'fsw_process_model', 'fsw_force_controller', 'launch_scripts')
 
 
-def _core_modules() -> list[str]:
+def _not_core() -> re.Pattern[str]:
+    """Module-name pattern of setup.cfg's non-strict mypy section."""
     cfg = configparser.ConfigParser()
     cfg.read(REPO / 'setup.cfg')
-    not_core = re.compile(cfg['mypy']['exclude'])
+    for section in cfg.sections():
+        if section.startswith('mypy-') and cfg[section].get('disallow_untyped_defs') == 'False':
+            names = section.removeprefix('mypy-').split(',')
+            return re.compile('|'.join(re.escape(n).replace(r'\*', '.*') + '$' for n in names))
+    raise AssertionError('setup.cfg has no non-strict mypy section')
+
+
+def _core_modules() -> list[str]:
+    not_core = _not_core()
     out = []
     for pkg in PACKAGES:
         for path in sorted((REPO / pkg).rglob('*.py')):
-            rel = path.relative_to(REPO).as_posix()
-            if not not_core.search(rel):
-                out.append(rel[:-3].replace('/', '.').removesuffix('.__init__'))
+            mod = path.relative_to(REPO).as_posix()[:-3].replace('/', '.')
+            mod = mod.removesuffix('.__init__')
+            if not not_core.match(mod):
+                out.append(mod)
     return out
 
 
