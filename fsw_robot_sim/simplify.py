@@ -767,7 +767,8 @@ def _scenario_trajectory(robot: Any, name: str, axial_force: float, traverse: fl
     from launch_scripts.graph.scenario import load_scenario
     sc = load_scenario(name)
     tp, _ = build_many((TrajectoryParams, TrajectoryNodeParams),
-                       sc.params['trajectory_generator'], where=f'scenario {name}')
+                       {k: v for k, v in sc.params['trajectory_generator'].items()
+                        if not k.startswith('robot.')}, where=f'scenario {name}')
     q0 = np.asarray(sc.params['robot_plant']['initial_q'], dtype=np.float64)
     tr = program_trajectory(robot, load_program(sc.program), tp, q0, name=sc.name,
                             axial_force=axial_force, traverse=traverse)

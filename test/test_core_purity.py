@@ -13,8 +13,6 @@ import re
 import subprocess
 import sys
 
-import pytest
-
 REPO = Path(__file__).resolve().parents[1]
 PACKAGES = ('fsw_robot_sim', 'fsw_process_model', 'fsw_force_controller', 'launch_scripts')
 
@@ -48,13 +46,18 @@ def test_there_are_core_modules_to_check():
     assert not any(m.endswith('_node') for m in mods)
 
 
-@pytest.mark.parametrize('module', _core_modules())
-def test_core_module_does_not_import_rclpy(module):
-    code = (f'import sys, importlib; importlib.import_module({module!r}); '
-            "bad = sorted(m for m in sys.modules if m.split('.')[0] in "
-            "('rclpy', 'rosidl_runtime_py', 'std_msgs', 'geometry_msgs', 'sensor_msgs')); "
-            'print(bad)')
+def test_no_core_module_imports_rclpy_or_message_types():
+    # One interpreter imports the core modules one by one and names the first that brings in
+    # rclpy or a message package (a process per module would cost ~2 s each).
+    code = ('import sys, importlib\n'
+            f'for m in {_core_modules()!r}:\n'
+            '    importlib.import_module(m)\n'
+            "    bad = sorted(x for x in sys.modules if x.split('.')[0] in ('rclpy', "
+            "'rosidl_runtime_py', 'std_msgs', 'geometry_msgs', 'sensor_msgs'))\n"
+            '    if bad:\n'
+            "        print(m, 'imports', bad)\n"
+            '        break\n')
     out = subprocess.run([sys.executable, '-c', code], cwd=REPO, capture_output=True,
-                         text=True, timeout=120)
+                         text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == '[]', f'{module} imports {out.stdout.strip()}'
+    assert out.stdout.strip() == ''
