@@ -7,6 +7,7 @@
     fsw-cell play BAG [--rate R] [--loop] [--start-offset S] [--topics T ...]
                       [--remap FROM:=TO ...] [--clock [HZ]]
     fsw-cell info BAG
+    fsw-cell reindex BAG
     fsw-cell report BAG [--out DIR]
     fsw-cell identify process BAG [--out FILE]
     fsw-cell identify displacement [--csv FILE] [--duration S]
@@ -15,7 +16,8 @@
                       [--kp Y] [--out DIR]
 
 Errors the user can fix (a bad bag, an unknown scenario, a bad parameter) print one line naming
-what was wrong and exit with status 2.
+what was wrong and exit with status 2; a bag whose writer was killed (no MCAP summary, stale or
+missing metadata.yaml) names the file and says to run ``fsw-cell reindex BAG``.
 """
 
 from __future__ import annotations
@@ -56,6 +58,12 @@ def _cmd_play(args: argparse.Namespace) -> int:
 def _cmd_info(args: argparse.Namespace) -> int:
     from launch_scripts.bags.reader import bag_info
     print(bag_info(Path(args.bag)).text())
+    return 0
+
+
+def _cmd_reindex(args: argparse.Namespace) -> int:
+    from launch_scripts.bags.reindex import reindex
+    print(reindex(Path(args.bag)).text())
     return 0
 
 
@@ -125,6 +133,11 @@ def build_parser() -> argparse.ArgumentParser:
     info = sub.add_parser('info', help='bag summary (ros2 bag info)')
     info.add_argument('bag')
     info.set_defaults(func=_cmd_info)
+
+    reindex = sub.add_parser('reindex', help='rebuild the MCAP summary and metadata.yaml of a '
+                             'bag whose recorder was killed (ros2 bag reindex)')
+    reindex.add_argument('bag')
+    reindex.set_defaults(func=_cmd_reindex)
 
     report = sub.add_parser('report', help='summary.json and report.png of a recorded run')
     report.add_argument('bag')

@@ -7,7 +7,6 @@ Reading checks the MCAP stream record by record first. This module does not impo
 from __future__ import annotations
 
 from dataclasses import dataclass
-import io
 from pathlib import Path
 import struct
 from typing import Any, Iterator, Sequence
@@ -18,73 +17,108 @@ from launch_scripts.bags.catalogue import TYPESTORE
 from launch_scripts.common.errors import BagError
 
 
+def reindex_hint(bag: Path) -> str:
+    """What to tell a user whose bag was not finished or whose metadata.yaml is bad."""
+    return f'run `fsw-cell reindex {bag}`'
+
+
 def mcap_files(bag: Path) -> list[Path]:
-    """The MCAP files of a bag folder (or the file itself), refusing a folder without any."""
+    """The MCAP files of a bag folder (or the file itself), refusing a folder without any and
+    a folder without metadata.yaml (a writer that did not finish: reindex it)."""
     bag = Path(bag)
     if bag.is_file():
         return [bag]
     if not bag.is_dir():
         raise BagError(bag, 0, 'no such bag folder or file')
-    if not (bag / 'metadata.yaml').exists():
-        raise BagError(bag / 'metadata.yaml', 0, 'missing: not a rosbag2 folder')
     files = sorted(bag.glob('*.mcap'))
+    if not (bag / 'metadata.yaml').exists():
+        if files:
+            raise BagError(bag / 'metadata.yaml', 0, 'missing (the writer did not finish the '
+                           f'bag); {reindex_hint(bag)}')
+        raise BagError(bag / 'metadata.yaml', 0, 'missing: not a rosbag2 folder')
     if not files:
         raise BagError(bag, 0, 'holds no .mcap file')
     return files
 
 
-class _CountingIO(io.RawIOBase):
-    def __init__(self, f: io.BufferedReader) -> None:
-        self.f = f
-        self.pos = 0
+def verify_mcap(path: Path, *, bag: Path | None = None) -> int:
+    """Read every record of an MCAP file with ``mcap``'s StreamReader, CRCs checked (chunks,
+    data section); return the number of messages.
 
-    def readable(self) -> bool:
-        return True
-
-    def readinto(self, b: Any) -> int:
-        n = self.f.readinto(b)
-        self.pos += n or 0
-        return n or 0
-
-
-def verify_mcap(path: Path) -> int:
-    """Read every record of an MCAP file; return the number of messages.
+    Parameters
+    ----------
+    path : Path
+        The MCAP file.
+    bag : Path, optional
+        The bag folder, named in the message that says to reindex it (default: ``path``).
 
     Raises
     ------
     BagError
-        Naming the file and the offset of the first record that cannot be read (truncation,
-        bad magic, bad CRC, garbage).
+        Naming the file and the byte offset of the first record that cannot be used: the file
+        ends inside a record or before its summary (the writer did not finish it), a chunk
+        fails its CRC, bad magic, garbage. The message says to run ``fsw-cell reindex``.
     """
     from mcap.exceptions import McapError
     from mcap.records import Message
     from mcap.stream_reader import StreamReader
 
+    path = Path(path)
     count = 0
+    at = 0
     with open(path, 'rb') as f:
-        counting = _CountingIO(f)
-        reader = StreamReader(io.BufferedReader(counting), validate_crcs=True)
-        last = 0
+        reader = StreamReader(f, validate_crcs=True)
         try:
             for record in reader.records:
-                last = counting.pos
                 if isinstance(record, Message):
                     count += 1
+                # The records of a chunk come after the whole chunk was read: the file
+                # position is then the end of the chunk, where the next record starts.
+                at = f.tell()
         except (McapError, EOFError, struct.error, ValueError, OSError, OverflowError,
-                MemoryError, KeyError, IndexError) as exc:
-            raise BagError(path, last, f'unreadable MCAP record ({type(exc).__name__}: {exc})'
-                           ) from None
-    size = path.stat().st_size
-    if last == 0 and size > 0 and count == 0:
-        raise BagError(path, 0, 'no MCAP records')
+                MemoryError, KeyError, IndexError, UnicodeDecodeError) as exc:
+            raise _diagnose(path, bag or path, at, exc) from None
     return count
 
 
+def _diagnose(path: Path, bag: Path, at: int, exc: Exception) -> BagError:
+    """A BagError for an MCAP file the StreamReader gave up on at ``at``: what the record scan
+    of :mod:`launch_scripts.bags.reindex` finds there (more precise), else the reader's error."""
+    from launch_scripts.bags.reindex import scan_mcap
+    hint = reindex_hint(bag)
+    try:
+        scan = scan_mcap(path)
+    except BagError as err:
+        return err
+    if scan.dropped:
+        d = scan.dropped[0]
+        return BagError(path, d.offset, f'{d.why}; {hint} (keeps the {scan.messages} messages '
+                        'of the intact chunks)')
+    if not scan.finished:
+        return BagError(path, scan.size, f'ends after its last chunk, without the MCAP summary '
+                        f'(the writer did not finish it); {hint}')
+    return BagError(path, at, f'unreadable MCAP record ({type(exc).__name__}: {exc}); {hint}')
+
+
 def check_bag(bag: Path) -> list[Path]:
-    """Verify every MCAP file of ``bag``; return them."""
+    """Verify a bag: metadata.yaml readable and consistent, every MCAP file intact; return the
+    MCAP files."""
+    from launch_scripts.bags.metadata import read_metadata
+    bag = Path(bag)
     files = mcap_files(bag)
-    for f in files:
-        verify_mcap(f)
+    if bag.is_file():
+        verify_mcap(bag)
+        return files
+    meta = bag / 'metadata.yaml'
+    info = read_metadata(meta)
+    for name in info['relative_file_paths']:
+        if not (bag / name).is_file():
+            raise BagError(meta, 0, f'lists {name}, which is not in the bag; '
+                           f'{reindex_hint(bag)}')
+    total = sum(verify_mcap(f, bag=bag) for f in files)
+    if total != info['message_count']:
+        raise BagError(meta, 0, f"says {info['message_count']} messages, the MCAP files hold "
+                       f'{total}; {reindex_hint(bag)}')
     return files
 
 
@@ -111,7 +145,8 @@ class BagInfo:
 
     @property
     def duration(self) -> float:
-        return (self.end_ns - self.start_ns) * 1e-9
+        """[s]; 0 for a bag without messages."""
+        return max(0, self.end_ns - self.start_ns) * 1e-9 if self.count else 0.0
 
     def text(self) -> str:
         """The table ``fsw-cell info`` prints."""
@@ -149,9 +184,11 @@ def bag_info(bag: Path) -> BagInfo:
                 counts[c.topic] = counts.get(c.topic, 0) + c.msgcount
                 types[c.topic] = c.msgtype
             topics = [TopicInfo(n, types[n], counts[n]) for n in sorted(counts)]
+            count = sum(counts.values())
+            # rosbags gives start 2**63 - 1 and end 0 for a bag without messages.
+            start, end = (reader.start_time, reader.end_time) if count else (0, 0)
             return BagInfo(path=Path(bag), files=files, size=sum(f.stat().st_size for f in files),
-                           start_ns=reader.start_time, end_ns=reader.end_time,
-                           count=sum(counts.values()), topics=topics)
+                           start_ns=start, end_ns=end, count=count, topics=topics)
     except BagError:
         raise
     except Exception as exc:  # rosbags raises several types for a damaged bag

@@ -7,7 +7,10 @@ Subscriptions (raw=True, so the stored bytes are exactly those published):
 
 Timestamps: the message's own stamp (header or Clock time, sim time) for stamped types; for the
 others the recorder's sim-time clock at receipt. SIGINT/SIGTERM close the bag properly: every
-message received before the signal is in it.
+message received before the signal is in it. A kill (SIGKILL, out of memory) loses at most the
+last chunk's worth, ~25 ms of wall time (``BagWriter``'s ChunkPolicy): metadata.yaml is kept
+current and each chunk reaches the OS when it is closed, and ``fsw-cell reindex BAG`` rebuilds
+the summary the recorder could not write.
 """
 
 from __future__ import annotations
@@ -99,7 +102,9 @@ def main(args=None):
             executor = EventsExecutor()
             executor.add_node(node)
             while not stop.stopped:
-                executor.spin_once(timeout_sec=0.1)
+                executor.spin_once(timeout_sec=0.01)
+                # Close a chunk whose wall-time bound passed while no message came.
+                node.writer.poll()
             node.drain(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -1,103 +1,128 @@
-"""Write raw CDR messages into a rosbag2 MCAP bag (metadata.yaml version 9, MCAP storage).
+"""Write raw CDR messages into a rosbag2 MCAP bag (metadata.yaml version 9) that survives a kill.
 
-Writing goes through ``rosbags`` (RIHS01 type hashes, offered QoS). Messages are stored as the
-CDR bytes published, never re-serialised (rclpy's serialiser leaves padding uninitialised).
-This module does not import rclpy.
+rosbags' ``Writer`` creates the folder and the file and registers the topics (RIHS01 type
+hashes, message definitions, offered QoS); from there :class:`BagWriter` appends the MCAP
+records itself, in the layout rosbags 0.11.9 gives (``test_bag_writer.py`` compares the files
+record by record), with three differences:
+
+- chunks are closed not only at 1 MiB but also every :attr:`ChunkPolicy.period` of wall time
+  and :attr:`ChunkPolicy.span` of message time; each closed chunk reaches the operating system
+  at once (``flush``), and ``metadata.yaml`` — written when the bag is opened — is replaced
+  (temporary file + rename) with the counts so far. A writer killed at any moment (SIGKILL,
+  out of memory) leaves a bag that loses at most the open chunk, and that
+  ``fsw-cell reindex`` (:mod:`launch_scripts.bags.reindex`) completes;
+- chunk CRCs, the data-section CRC (``DataEnd``) and the summary CRC (``Footer``) are computed
+  (rosbags writes zeros);
+- :meth:`BagWriter.write_records` appends many messages in one call (numpy), giving the same
+  file as the same :meth:`BagWriter.write` calls.
+
+Messages are stored as the CDR bytes given, never re-serialised. This module does not import
+rclpy.
 """
 
 from __future__ import annotations
 
-import collections
+from dataclasses import dataclass
 import importlib.metadata
 import io
-import itertools
 from pathlib import Path
-import struct
-from typing import Any
+import time
+from typing import Any, Sequence
+import zlib
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from rosbags.interfaces import ConnectionExtRosbag2
 from rosbags.rosbag2 import StoragePlugin, Writer
 
+from launch_scripts.bags import mcap_records as rec
 from launch_scripts.bags.catalogue import qos_of, TYPESTORE
-
-
-# MCAP Message record: opcode 0x05, record length, then channel id, sequence, log time and
-# publish time (ns), followed by the data; rosbags closes a chunk once it exceeds 1 MiB.
-_MCAP_MESSAGE = struct.Struct('<BQHIQQ')
-_MCAP_CHUNK_SIZE = 2**20
-
+from launch_scripts.bags.metadata import bag_metadata, LiveMetadata, metadata_text
+from launch_scripts.bags.metadata import serialized_metadata, TopicMeta, write_atomic
+from launch_scripts.common.paramspec import as_dict, build, param
 
 FAST_MCAP_ROSBAGS = '0.11.9'
 
+_HEAD = rec.MESSAGE_HEAD
+# A Message record's 31 bytes before its data, as a packed numpy record.
+_HEAD_DTYPE = np.dtype([('op', 'u1'), ('len', '<u8'), ('cid', '<u2'), ('seq', '<u4'),
+                        ('log', '<u8'), ('pub', '<u8')])
+_HEAD_SIZE = _HEAD.size
+_ROSBAGS_DISTRO = 'rosbags'  # what rosbags writes into the MCAP's own copy of the metadata
+
+
+@dataclass(frozen=True)
+class ChunkPolicy:
+    """When :class:`BagWriter` closes a chunk (writes it and its message index, flushes the file
+    to the OS and rewrites metadata.yaml): after the message that crosses any of the bounds."""
+
+    size: int = param(2**20, unit='B', lo=1024, hi=2**31,
+                      desc='records in a chunk before it is closed',
+                      source='[lit: rosbags 0.11.9 McapWriter, 1 MiB]')
+    period: float = param(0.025, unit='s', lo=0.0, hi=3600.0,
+                          desc='wall time from one chunk close to the next message that closes '
+                          'the next (0: no bound); the most a killed writer loses',
+                          source='[est: 25 ms = 100 of the ~4000 messages/s the cell publishes, '
+                          '0.4 % of a 6 s recording; ~40 closes/s at ~0.2 ms each]')
+    span: float = param(0.05, unit='s', lo=0.0, hi=3600.0,
+                        desc='message time spanned by the stamps of a chunk before it is closed '
+                        '(0: no bound); the loss in bag time of a writer running faster than '
+                        'real time',
+                        source='[est: 12 exchanges of 4 ms; ~20 closes per simulated second]')
+    span_min_size: int = param(4096, unit='B', lo=0, hi=2**31,
+                               desc='records a chunk holds at least before its message-time '
+                               'span closes it; bounds the closes when stamps of two clocks '
+                               'mix (sim-time headers, wall-time receipt stamps)',
+                               source='[est: the cell writes ~17 kB per 50 ms of sim time]')
+
 
 def _fast_mcap_ok(writer: Writer) -> bool:
-    """Whether ``writer`` is the uncompressed rosbags MCAP writer ``BagWriter._append`` mirrors."""
+    """Whether ``writer`` is the uncompressed rosbags MCAP writer whose layout BagWriter
+    continues (the attributes read off rosbags 0.11.9, the version of requirements.lock)."""
     from rosbags.rosbag2.enums import CompressionMode
     from rosbags.rosbag2.storage_mcap import McapWriter
     st = writer.storage
-    chunk = getattr(st, 'chunk', None)
-    needs = ((chunk, ('bio', 'msgs', 'message_start_time', 'message_end_time')),
-             (st, ('channel_stats', 'message_start_time', 'message_end_time', 'chunks', 'bio')),
-             (writer, ('counts', 'min_timestamp', 'max_timestamp')))
     try:
         version = importlib.metadata.version('rosbags')
     except importlib.metadata.PackageNotFoundError:
         return False
-    # The record layout below is read off rosbags 0.11.9 (requirements.lock); another version
-    # takes rosbags' own Writer.write.
     return (version == FAST_MCAP_ROSBAGS and type(st) is McapWriter
             and writer.compression_mode == CompressionMode.NONE
             and getattr(st, 'compression', None) == ''
-            and all(hasattr(obj, a) for obj, names in needs for a in names))
-
-
-def _close_chunk(st: Any) -> None:
-    """``McapWriter.close_chunk`` of rosbags (uncompressed) with the message index packed in one
-    ``struct`` call per channel instead of two helper calls per message (same bytes)."""
-    from rosbags.rosbag2.storage_mcap import PendingChunk
-    chunk = st.chunk
-    data = chunk.bio.getvalue()
-    head = struct.pack('<QQQII', chunk.message_start_time, chunk.message_end_time, len(data), 0,
-                       0)  # uncompressed size, crc 0, compression '' (empty string)
-    rec = b''.join((head, struct.pack('<Q', len(data)), data))
-    bio = st.bio
-    chunk_start = bio.tell()
-    bio.write(struct.pack('<BQ', 0x06, len(rec)))
-    bio.write(rec)
-    chunk_end = bio.tell()
-    offsets: list[tuple[int, int]] = []
-    for cid, msgs in chunk.msgs.items():
-        offsets.append((cid, bio.tell()))
-        n = len(msgs)
-        bio.write(struct.pack(f'<BQHI{2 * n}Q', 0x07, 6 + 16 * n, cid, 16 * n,
-                              *itertools.chain.from_iterable(msgs)))
-    index = io.BytesIO()
-    index.write(struct.pack('<QQQQI', chunk.message_start_time, chunk.message_end_time,
-                            chunk_start, chunk_end - chunk_start, len(offsets) * 10))
-    for cid, offset in offsets:
-        index.write(struct.pack('<HQ', cid, offset))
-    index.write(struct.pack('<QIQQ', bio.tell() - chunk_end, 0, len(data), len(data)))
-    st.chunks.append(index)
-    st.chunk = PendingChunk(2**63 - 1, 0, io.BytesIO(), collections.defaultdict(list))
+            and all(hasattr(st, a) for a in ('bio', 'path', 'schemas', 'channels', 'chunk'))
+            and isinstance(getattr(st.chunk, 'bio', None), io.BytesIO))
 
 
 class BagWriter:
-    """Write raw CDR messages into a new rosbag2 MCAP bag.
+    """Write raw CDR messages into a new rosbag2 MCAP bag, crash-safe (see module docstring).
 
     Parameters
     ----------
     path : Path
-        Bag folder; must not exist yet.
+        Bag folder; must not exist yet. The MCAP file is ``<folder>/<folder name>.mcap``.
     topics : mapping
         Topic -> (type, QoS kind), a subset of :data:`TOPICS` or any Jazzy type.
     fast : bool
-        Append the MCAP message records directly (the bytes rosbags' writer gives, at a fifth
-        of its cost per message) when the writer is the uncompressed rosbags MCAP writer this
-        mirrors; False: always through ``rosbags.rosbag2.Writer.write``.
+        Append the MCAP records directly (crash-safe, CRCs, ~2 µs a message) when the writer
+        is the uncompressed rosbags 0.11.9 MCAP writer; False (or another rosbags version):
+        everything through ``rosbags.rosbag2.Writer`` (no metadata.yaml before ``close``, one
+        chunk per MiB, no CRCs) — the reference the tests compare with.
+    chunking : ChunkPolicy
+        When chunks are closed.
+
+    Attributes
+    ----------
+    counts : dict
+        Topic -> messages written so far.
+    chunk_count : int
+        Chunks closed so far.
     """
 
-    def __init__(self, path: Path, topics: dict[str, tuple[str, str]], *,
-                 fast: bool = True) -> None:
+    def __init__(self, path: Path, topics: dict[str, tuple[str, str]], *, fast: bool = True,
+                 chunking: ChunkPolicy | None = None) -> None:
         self.path = Path(path)
+        self.chunking = build(ChunkPolicy, as_dict(chunking or ChunkPolicy()),
+                              where=f'BagWriter({self.path}) chunking')
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         self._conns = {}
@@ -110,58 +135,332 @@ class BagWriter:
             self.counts[topic] = 0
         self._fast = fast and _fast_mcap_ok(self._writer)
         self.closed = False
+        self.chunk_count = 0
+        if self._fast:
+            self._take_over()
+
+    # --- the file as rosbags opened it -----------------------------------------------------
+
+    def _take_over(self) -> None:
+        """Continue the file rosbags opened: its Header is written, the Schema and Channel
+        records wait in its first chunk, which becomes ours."""
+        from rosbags.rosbag2.metadata import dump_qos_v9
+        st: Any = self._writer.storage
+        self._file = st.bio
+        self._mcap: Path = st.path
+        self._bio: io.BytesIO = st.chunk.bio
+        sids = {s.name: s.id for s in st.schemas}
+        self._schemas = [rec.schema_record(s.id, s.name, s.encoding, s.data) for s in st.schemas]
+        self._channels = [rec.channel_record(c.id, sids[c.schema], c.topic, c.message_encoding,
+                                             c.metadata) for c in st.channels]
+        self._file.flush()
+        self._pos = self._file.tell()
+        self._crc = zlib.crc32(self._mcap.read_bytes()[:self._pos])  # magic + Header
+        self._index: dict[int, list[int]] = {}  # open chunk: cid -> [ts, offset, ts, ...]
+        self._c0, self._c1 = rec.NO_START, 0    # stamps spanned by the open chunk
+        self._t0, self._t1 = rec.NO_START, 0    # by the closed chunks
+        self._on_disk = {c.id: 0 for c in st.channels}  # messages in closed chunks
+        self._chunk_indexes: list[bytes] = []
+        self._topics = [TopicMeta(c.topic, c.msgtype, c.ext.serialization_format,
+                                  dump_qos_v9(c.ext.offered_qos_profiles), c.digest)
+                        for c in self._writer.connections
+                        if isinstance(c.ext, ConnectionExtRosbag2)]
+        self._live = LiveMetadata(self._topics, self._mcap.name)
+        self._size = self.chunking.size
+        self._span = int(round(self.chunking.span * 1e9))
+        self._span_min = self.chunking.span_min_size
+        self._period = self.chunking.period
+        self._closed_at = time.monotonic()
+        self._write_metadata()
+
+    def _write_metadata(self) -> None:
+        counts = [self._on_disk[c.id] for c in self._writer.connections]
+        write_atomic(self.path / 'metadata.yaml', self._live.text(counts, self._t0, self._t1))
+
+    # --- per message -------------------------------------------------------------------------
 
     def write(self, topic: str, timestamp_ns: int, raw: bytes) -> None:
         """Append one message (its CDR bytes) received at ``timestamp_ns``."""
         if self.closed:
             raise RuntimeError(f'{self.path}: write to {topic} after the bag was closed')
-        if self._fast:
-            self._append(self._ids[topic], int(timestamp_ns),
-                         raw if type(raw) is bytes else bytes(raw))
-        else:
+        if not self._fast:
             self._writer.write(self._conns[topic], int(timestamp_ns), bytes(raw))
-        self.counts[topic] += 1
-
-    def _append(self, cid: int, ts: int, raw: bytes) -> None:
-        """``Writer.write`` + ``McapWriter.write`` of rosbags (uncompressed MCAP) in one call.
-
-        The same bookkeeping and the same Message record bytes (test_bag_writer.py compares the
-        files), without the per-message BytesIO and the five helper calls: ~2 µs instead of
-        ~9 µs a message.
-        """
-        w = self._writer
-        st: Any = w.storage
-        chunk = st.chunk
-        if ts < st.message_start_time:
-            st.message_start_time = ts
-        if ts > st.message_end_time:
-            st.message_end_time = ts
-        st.channel_stats[cid] += 1
-        if ts < chunk.message_start_time:
-            chunk.message_start_time = ts
-        if ts > chunk.message_end_time:
-            chunk.message_end_time = ts
-        bio = chunk.bio
-        chunk.msgs[cid].append((ts, bio.tell()))
-        bio.write(_MCAP_MESSAGE.pack(0x05, 22 + len(raw), cid, 0, ts, ts))
+            self.counts[topic] += 1
+            return
+        cid = self._ids[topic]
+        ts = int(timestamp_ns)
+        if type(raw) is not bytes:
+            raw = bytes(raw)
+        bio = self._bio
+        pos = bio.tell()
+        entries = self._index.get(cid)
+        if entries is None:
+            self._index[cid] = [ts, pos]
+        else:
+            entries += (ts, pos)
+        bio.write(_HEAD.pack(0x05, 22 + len(raw), cid, 0, ts, ts))
         bio.write(raw)
-        if bio.tell() > _MCAP_CHUNK_SIZE:
-            _close_chunk(st)
-        w.counts[cid] += 1
-        if ts < w.min_timestamp:
-            w.min_timestamp = ts
-        if ts > w.max_timestamp:
-            w.max_timestamp = ts
+        self.counts[topic] += 1
+        if ts < self._c0:
+            self._c0 = ts
+        if ts > self._c1:
+            self._c1 = ts
+        size = pos + _HEAD_SIZE + len(raw)
+        if (size > self._size
+                or (self._span and self._c1 - self._c0 >= self._span
+                    and size >= self._span_min)
+                or (self._period and time.monotonic() - self._closed_at >= self._period)):
+            self._close_chunk()
+
+    def _close_chunk(self, *, metadata: bool = True) -> None:
+        """Write the open chunk and its message index, flush, rewrite metadata.yaml."""
+        data = self._bio.getvalue()
+        chunk = rec.chunk_record(self._c0, self._c1, data)
+        start = self._pos
+        indexes, offsets = rec.message_indexes(self._index, start + len(chunk))
+        self._file.write(chunk)
+        self._file.write(indexes)
+        self._file.flush()
+        self._crc = zlib.crc32(indexes, zlib.crc32(chunk, self._crc))
+        self._pos = start + len(chunk) + len(indexes)
+        self._chunk_indexes.append(rec.chunk_index(self._c0, self._c1, start, len(chunk), offsets,
+                                                   len(indexes), len(data)))
+        for cid, entries in self._index.items():
+            self._on_disk[cid] += len(entries) // 2
+        self._t0 = min(self._t0, self._c0)
+        self._t1 = max(self._t1, self._c1)
+        self.chunk_count += 1
+        self._bio = io.BytesIO()
+        self._index = {}
+        self._c0, self._c1 = rec.NO_START, 0
+        self._closed_at = time.monotonic()
+        if metadata:
+            self._write_metadata()
+
+    def flush(self) -> None:
+        """Close the open chunk now if it holds messages (written, flushed, metadata.yaml)."""
+        if self._fast and not self.closed and self._index:
+            self._close_chunk()
+
+    def poll(self) -> bool:
+        """Close the open chunk if it holds messages and the wall-time bound has passed; for a
+        caller whose messages may stop coming (call it from its idle loop). True if closed."""
+        if (self._fast and not self.closed and self._index and self._period
+                and time.monotonic() - self._closed_at >= self._period):
+            self._close_chunk()
+            return True
+        return False
+
+    # --- many messages at once -------------------------------------------------------------
+
+    def write_records(self, topics: str | Sequence[str], stamps_ns: ArrayLike, buf: bytes,
+                      offsets: ArrayLike) -> None:
+        """Append N messages in one call: message i is ``buf[offsets[i]:offsets[i + 1]]`` on
+        ``topics[i]`` (or on ``topics`` if it is one name), stamped ``stamps_ns[i]``.
+
+        The file is the same as that of the N :meth:`write` calls in the same order, as long
+        as the wall-time bound closes no chunk in between (it is looked at once, at the end of
+        the call; the size and message-time bounds are applied message by message).
+
+        Parameters
+        ----------
+        topics : str or sequence of str
+            One topic for all messages, or N topics (any interleaving).
+        stamps_ns : int array, shape (N,)
+            Stamps [ns], 0 <= stamp < 2**63.
+        buf : bytes-like
+            The N CDR payloads, concatenated.
+        offsets : int array, shape (N + 1,)
+            Non-decreasing offsets into ``buf``.
+        """
+        if self.closed:
+            raise RuntimeError(f'{self.path}: write_records after the bag was closed')
+        stamps = np.asarray(stamps_ns)
+        if stamps.ndim != 1 or stamps.dtype.kind not in 'iu':
+            raise ValueError(f'write_records: stamps_ns must be a 1-D integer array, got shape '
+                             f'{stamps.shape} of {stamps.dtype}')
+        n = stamps.size
+        if n and (stamps.min() < 0 or stamps.max() > 2**63 - 1):
+            raise ValueError(f'write_records: stamps_ns must lie in [0, 2**63), got '
+                             f'[{stamps.min()}, {stamps.max()}]')
+        stamps = stamps.astype(np.int64)
+        off = np.asarray(offsets, dtype=np.int64)
+        data = np.frombuffer(buf, dtype=np.uint8)
+        if off.shape != (n + 1,) or (n and (off[0] < 0 or np.any(np.diff(off) < 0)
+                                            or off[-1] > data.size)):
+            raise ValueError(f'write_records: offsets must be {n + 1} non-decreasing offsets '
+                             f'into the {data.size} bytes of buf, got shape {off.shape}')
+        cids = self._channel_ids(topics, n)
+        if not n:
+            return
+        if not self._fast:
+            names = {cid: t for t, cid in self._ids.items()}
+            for i in range(n):
+                self.write(names[int(cids[i])], int(stamps[i]),
+                           data[off[i]:off[i + 1]].tobytes())
+            return
+        per = np.bincount(cids, minlength=max(self._ids.values()) + 1)
+        for topic, cid in self._ids.items():
+            self.counts[topic] += int(per[cid])
+        sizes = np.diff(off)
+        i = 0
+        while i < n:
+            k, full = self._run(stamps, sizes, i)
+            self._append_run(cids[i:i + k], stamps[i:i + k], data, off[i:i + k + 1])
+            i += k
+            if full:
+                self._close_chunk()
+        if self._index and self._period and time.monotonic() - self._closed_at >= self._period:
+            self._close_chunk()
+
+    def _channel_ids(self, topics: str | Sequence[str], n: int) -> NDArray[np.uint16]:
+        try:
+            if isinstance(topics, str):
+                return np.full(n, self._ids[topics], dtype=np.uint16)
+            ids = self._ids
+            if len(topics) != n:
+                raise ValueError(f'write_records: {len(topics)} topics for {n} messages')
+            return np.array([ids[t] for t in topics], dtype=np.uint16)
+        except KeyError as exc:
+            raise ValueError(f'write_records: topic {exc.args[0]!r} is not in this bag; its '
+                             f'topics: {sorted(self._ids)}') from None
+
+    def _run(self, stamps: NDArray[np.int64], sizes: NDArray[np.int64], i: int
+             ) -> tuple[int, bool]:
+        """How many messages from ``i`` on go into the open chunk, and whether the last of them
+        crosses a bound (the chunk is then closed after it), exactly as :meth:`write` does."""
+        n = stamps.size
+        base = self._bio.tell()
+        w = 256
+        while True:
+            j = min(n, i + w)
+            size = base + np.cumsum(sizes[i:j] + _HEAD_SIZE)
+            hit = size > self._size
+            if self._span:
+                hi = np.maximum(np.maximum.accumulate(stamps[i:j]), self._c1)
+                lo = np.minimum(np.minimum.accumulate(stamps[i:j]), self._c0)
+                hit |= (hi - lo >= self._span) & (size >= self._span_min)
+            first = np.flatnonzero(hit)
+            if first.size:
+                return int(first[0]) + 1, True
+            if j == n:
+                return j - i, False
+            w *= 4
+
+    def _append_run(self, cids: NDArray[np.uint16], stamps: NDArray[np.int64],
+                    data: NDArray[np.uint8], off: NDArray[np.int64]) -> None:
+        """Message records of ``len(cids)`` messages into the open chunk, and their index."""
+        m = cids.size
+        sizes = np.diff(off)
+        head = np.empty(m, dtype=_HEAD_DTYPE)
+        head['op'] = 0x05
+        head['len'] = sizes + (_HEAD_SIZE - 9)
+        head['cid'] = cids
+        head['seq'] = 0
+        head['log'] = stamps
+        head['pub'] = stamps
+        payload = data[off[0]:off[-1]]
+        starts = _HEAD_SIZE * np.arange(m, dtype=np.int64) + (off[:-1] - off[0])
+        out: NDArray[np.uint8]
+        if np.all(sizes == sizes[0]):
+            rows = np.empty((m, _HEAD_SIZE + int(sizes[0])), dtype=np.uint8)
+            rows[:, :_HEAD_SIZE] = head.view(np.uint8).reshape(m, _HEAD_SIZE)
+            rows[:, _HEAD_SIZE:] = payload.reshape(m, int(sizes[0]))
+            out = rows.reshape(-1)
+        else:
+            out = np.empty(_HEAD_SIZE * m + payload.size, dtype=np.uint8)
+            at = (starts[:, None] + np.arange(_HEAD_SIZE)).ravel()
+            rest = np.ones(out.size, dtype=bool)
+            rest[at] = False
+            out[at] = head.view(np.uint8)
+            out[rest] = payload
+        base = self._bio.tell()
+        self._bio.write(out.data)
+        pos = starts + base
+        # Index entries per channel, channels in the order they first appear (as write()).
+        order = np.argsort(cids, kind='stable')
+        sorted_cids = cids[order]
+        bounds = np.flatnonzero(np.diff(sorted_cids)) + 1
+        groups = np.split(order, bounds)
+        for g in sorted(groups, key=lambda g: int(g[0])):
+            cid = int(cids[g[0]])
+            pairs = np.empty((g.size, 2), dtype=np.int64)
+            pairs[:, 0] = stamps[g]
+            pairs[:, 1] = pos[g]
+            entries = self._index.get(cid)
+            if entries is None:
+                entries = self._index[cid] = []
+            entries.extend(pairs.ravel().tolist())
+        self._c0 = min(self._c0, int(stamps.min()))
+        self._c1 = max(self._c1, int(stamps.max()))
+
+    # --- the end -------------------------------------------------------------------------------
 
     def close(self) -> None:
-        """Finish the MCAP file (summary, index) and write metadata.yaml. Idempotent."""
+        """Finish the MCAP file (summary, index, CRCs) and write metadata.yaml. Idempotent."""
         if self.closed:
             return
         self.closed = True
-        if self._fast and self._writer.storage is not None and \
-                self._writer.storage.chunk.bio.tell():  # type: ignore[attr-defined]
-            _close_chunk(self._writer.storage)
-        self._writer.close()
         meta = self.path / 'metadata.yaml'
-        # rosbags writes its own name as the distro; the bag's messages are Jazzy's.
-        meta.write_text(meta.read_text().replace('ros_distro: rosbags', 'ros_distro: jazzy'))
+        if not self._fast:
+            self._writer.close()
+            # rosbags writes its own name as the distro; the bag's messages are Jazzy's.
+            meta.write_text(meta.read_text().replace('ros_distro: rosbags', 'ros_distro: jazzy'))
+            return
+        if self._bio.tell():
+            self._close_chunk(metadata=False)
+        counts = [self._on_disk[c.id] for c in self._writer.connections]
+        info = bag_metadata(self._topics, counts, file=self._mcap.name, start=self._t0,
+                            end=self._t1, distro=_ROSBAGS_DISTRO)
+        summary = rec.Summary(schemas=self._schemas, channels=self._channels,
+                              chunk_indexes=self._chunk_indexes, channel_counts=self._on_disk,
+                              start=self._t0, end=self._t1, metadata=serialized_metadata(info))
+        self._file.write(rec.finish(summary, at=self._pos, data_crc=self._crc))
+        self._file.close()
+        info['ros_distro'] = 'jazzy'
+        write_atomic(meta, metadata_text(info))
+
+
+def interleave(parts: Sequence[tuple[str, ArrayLike, bytes, ArrayLike]]
+               ) -> tuple[list[str], NDArray[np.int64], bytes, NDArray[np.int64]]:
+    """Interleave per-topic batches exchange by exchange, for :meth:`BagWriter.write_records`.
+
+    Parameters
+    ----------
+    parts : sequence of (topic, stamps_ns (K,), buf, offsets (K + 1,))
+        Each the K messages of one topic, all of one size (what the ``*_many`` encoders of
+        ``launch_scripts.common.cdr`` give), in the order they are written each exchange.
+
+    Returns
+    -------
+    topics, stamps_ns, buf, offsets
+        The ``K * len(parts)`` messages in the order part 0, part 1, ... of exchange 0, then of
+        exchange 1, and so on.
+    """
+    if not parts:
+        return [], np.zeros(0, dtype=np.int64), b'', np.zeros(1, dtype=np.int64)
+    k = np.asarray(parts[0][1]).size
+    rows = []
+    stamps = []
+    widths = []
+    for topic, st, buf, offsets in parts:
+        st = np.asarray(st, dtype=np.int64)
+        off = np.asarray(offsets, dtype=np.int64)
+        data = np.frombuffer(buf, dtype=np.uint8)
+        if st.shape != (k,) or off.shape != (k + 1,):
+            raise ValueError(f'interleave: part {topic!r} has {st.size} stamps and {off.size} '
+                             f'offsets; expected {k} and {k + 1}')
+        size = np.diff(off)
+        if k and (np.any(size != size[0]) or off[0] != 0 or off[-1] != data.size):
+            raise ValueError(f'interleave: part {topic!r} is not {k} messages of one size '
+                             'filling its buffer; write it with BagWriter.write')
+        width = int(size[0]) if k else 0
+        rows.append(data.reshape(k, width))
+        stamps.append(st)
+        widths.append(width)
+    buf_out = np.concatenate(rows, axis=1).tobytes() if k else b''
+    w = np.cumsum([0] + widths[:-1])
+    row = int(sum(widths))
+    offsets_out = np.append((np.arange(k, dtype=np.int64)[:, None] * row + w).ravel(), k * row)
+    return ([t for t, _, _, _ in parts] * k, np.stack(stamps, axis=1).ravel(), buf_out,
+            offsets_out.astype(np.int64))

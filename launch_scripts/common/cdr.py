@@ -14,6 +14,12 @@ once per combination of the variable lengths (frame id, sequence lengths) and ca
 :class:`Stamped` and :class:`JointStates` objects keep their constant fields, for a caller that
 writes the same topic every exchange.
 
+Batch encoders (``pack_many`` and the ``*_many`` functions) give the bytes of N messages of one
+fixed layout at once: a numpy structured array over copies of a constant template (the frame
+id, names and sequence lengths), whose stamp and value fields are assigned column-wise. They
+return ``(buf, offsets)``: message i is ``buf[offsets[i]:offsets[i + 1]]``, the same bytes as
+the per-message encoder (test_cdr.py checks it), ready for ``BagWriter.write_records``.
+
 This module does not import rclpy.
 """
 
@@ -21,6 +27,9 @@ from __future__ import annotations
 
 import struct
 from typing import Any, Callable, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 ENCAPSULATION = b'\x00\x01\x00\x00'
 _NS = 1_000_000_000
@@ -32,6 +41,8 @@ class _Layout:
     def __init__(self) -> None:
         self.fmt = ['<4s']
         self.pos = 0  # offset from the end of the encapsulation header
+        # Named fields: name -> (offset from the start of the message, struct code, count).
+        self.fields: dict[str, tuple[int, str, int]] = {}
 
     def _align(self, size: int) -> None:
         pad = -self.pos % size
@@ -39,12 +50,14 @@ class _Layout:
             self.fmt.append(f'{pad}x')
             self.pos += pad
 
-    def prim(self, code: str, count: int = 1) -> _Layout:
-        """``count`` primitives of struct code ``code`` (i, I, d, B)."""
+    def prim(self, code: str, count: int = 1, name: str = '') -> _Layout:
+        """``count`` primitives of struct code ``code`` (i, I, d, B), optionally named."""
         if not count:  # an empty sequence's elements add no padding either
             return self
         size = struct.calcsize('<' + code)
         self._align(size)
+        if name:
+            self.fields[name] = (len(ENCAPSULATION) + self.pos, code, count)
         self.fmt.append(f'{count}{code}')
         self.pos += size * count
         return self
@@ -56,16 +69,67 @@ class _Layout:
         self.pos += n_bytes + 1
         return self
 
-    def double_seq(self, n: int) -> _Layout:
-        """A ``float64[]`` of ``n`` elements."""
-        return self.prim('I').prim('d', n)
+    def double_seq(self, n: int, name: str = '') -> _Layout:
+        """A ``float64[]`` of ``n`` elements (the elements named ``name``)."""
+        return self.prim('I').prim('d', n, name)
 
     def header(self, frame: bytes) -> _Layout:
-        """``std_msgs/Header``: stamp (int32 sec, uint32 nanosec), frame_id."""
-        return self.prim('i').prim('I').string(len(frame))
+        """``std_msgs/Header``: stamp (int32 ``sec``, uint32 ``nanosec``), frame_id."""
+        return self.prim('i', name='sec').prim('I', name='nanosec').string(len(frame))
 
     def build(self) -> struct.Struct:
         return struct.Struct(''.join(self.fmt))
+
+
+_NUMPY_CODE = {'i': '<i4', 'I': '<u4', 'd': '<f8', 'B': 'u1'}
+
+
+class _Batch:
+    """N messages of one fixed layout: copies of a template with named fields assigned."""
+
+    def __init__(self, layout: _Layout, template: bytes) -> None:
+        self.size = len(template)
+        self._template = np.frombuffer(template, dtype=np.uint8)
+        names = list(layout.fields)
+        self.dtype = np.dtype({
+            'names': names,
+            'formats': [(_NUMPY_CODE[c], (n,)) if n > 1 else _NUMPY_CODE[c]
+                        for _, c, n in layout.fields.values()],
+            'offsets': [o for o, _, _ in layout.fields.values()],
+            'itemsize': self.size})
+        self.shapes = {k: (n,) if n > 1 else () for k, (_, _, n) in layout.fields.items()}
+
+    def pack(self, n: int, values: dict[str, Any]) -> tuple[bytes, NDArray[np.int64]]:
+        """``(buf, offsets)`` of ``n`` messages; ``values`` maps field names to arrays of shape
+        ``(n, *field shape)``."""
+        out = np.empty((n, self.size), dtype=np.uint8)
+        out[:] = self._template
+        view = out.view(self.dtype).reshape(n)
+        for name, v in values.items():
+            view[name] = v
+        return out.tobytes(), np.arange(n + 1, dtype=np.int64) * self.size
+
+
+def _stamps(stamps_ns: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """(sec, nanosec) arrays of integer nanosecond stamps, seconds within int32."""
+    ns = np.asarray(stamps_ns)
+    if ns.ndim != 1 or ns.dtype.kind not in 'iu':
+        raise ValueError(f'stamps_ns must be a 1-D integer array, got shape {ns.shape} of '
+                         f'{ns.dtype}')
+    sec, nsec = np.divmod(ns.astype(np.int64), _NS)
+    if sec.size and (sec.min() < -2**31 or sec.max() >= 2**31):
+        raise ValueError(f'stamps_ns must lie within int32 seconds, got [{ns.min()}, '
+                         f'{ns.max()}] ns')
+    return sec, nsec
+
+
+def _columns(name: str, values: ArrayLike, n: int, width: int | None) -> NDArray[np.float64]:
+    """``values`` as float64 of shape (n, width) (or (n,) for ``width`` None), else ValueError."""
+    a = np.asarray(values, dtype=np.float64)
+    want = (n,) if width is None else (n, width)
+    if a.shape != want:
+        raise ValueError(f'{name} must have shape {want}, got {a.shape}')
+    return a
 
 
 def _floats(values: Any) -> list[float]:
@@ -90,14 +154,24 @@ class Stamped:
 
     def __init__(self, frame: str, n: int) -> None:
         f = frame.encode()
-        self._pack = _Layout().header(f).prim('d', n).build().pack
+        layout = _Layout().header(f).prim('d', n, 'values')
+        self._pack = layout.build().pack
         self._frame = (len(f) + 1, f)
         self.n = n
+        self._batch = _Batch(layout, self.pack(0, [0.0] * n))
 
     def pack(self, ns: int, values: Sequence[float]) -> bytes:
         """CDR bytes of the message stamped ``ns`` with the ``n`` ``values``."""
         sec, nsec = divmod(int(ns), _NS)
         return self._pack(ENCAPSULATION, sec, nsec, *self._frame, *values)
+
+    def pack_many(self, stamps_ns: ArrayLike, values: ArrayLike
+                  ) -> tuple[bytes, NDArray[np.int64]]:
+        """``(buf, offsets)`` of N messages: ``stamps_ns`` (N,) [ns], ``values`` (N, n)."""
+        sec, nsec = _stamps(stamps_ns)
+        v = _columns('values', values, sec.size, self.n)
+        return self._batch.pack(sec.size, {'sec': sec, 'nanosec': nsec,
+                                           'values': v if self.n > 1 else v[:, 0]})
 
 
 class JointStates:
@@ -110,12 +184,17 @@ class JointStates:
         for n in self._names:
             self._const += (len(n) + 1, n)
         self._packs: dict[tuple[int, int, int], Callable[..., bytes]] = {}
+        self._batches: dict[tuple[int, int, int], _Batch] = {}
 
-    def _struct(self, key: tuple[int, int, int]) -> Callable[..., bytes]:
+    def _layout(self, key: tuple[int, int, int]) -> _Layout:
         lay = _Layout().header(self._f).prim('I')
         for name in self._names:
             lay.string(len(name))
-        pack = lay.double_seq(key[0]).double_seq(key[1]).double_seq(key[2]).build().pack
+        return lay.double_seq(key[0], 'position').double_seq(key[1], 'velocity').double_seq(
+            key[2], 'effort')
+
+    def _struct(self, key: tuple[int, int, int]) -> Callable[..., bytes]:
+        pack = self._layout(key).build().pack
         self._packs[key] = pack
         return pack
 
@@ -127,14 +206,49 @@ class JointStates:
         sec, nsec = divmod(int(ns), _NS)
         return pack(ENCAPSULATION, sec, nsec, *self._const, key[0], *p, key[1], *v, key[2], *e)
 
+    def pack_many(self, stamps_ns: ArrayLike, position: ArrayLike, velocity: ArrayLike,
+                  effort: ArrayLike) -> tuple[bytes, NDArray[np.int64]]:
+        """``(buf, offsets)`` of N messages: ``stamps_ns`` (N,) [ns]; ``position``,
+        ``velocity``, ``effort`` of shape (N, m) each (m may differ between them; (N, 0) for an
+        empty sequence)."""
+        sec, nsec = _stamps(stamps_ns)
+        n = sec.size
+        cols = {}
+        for name, given in (('position', position), ('velocity', velocity),
+                            ('effort', effort)):
+            a = np.asarray(given, dtype=np.float64)
+            if a.ndim != 2 or a.shape[0] != n:
+                raise ValueError(f'{name} must have shape ({n}, m), got {a.shape}')
+            cols[name] = a
+        key = (cols['position'].shape[1], cols['velocity'].shape[1], cols['effort'].shape[1])
+        batch = self._batches.get(key)
+        if batch is None:
+            template = self.pack(0, *(np.zeros(m) for m in key))
+            batch = self._batches[key] = _Batch(self._layout(key), template)
+        values: dict[str, Any] = {'sec': sec, 'nanosec': nsec}
+        for (name, a), m in zip(cols.items(), key):
+            if m:
+                values[name] = a if m > 1 else a[:, 0]
+        return batch.pack(n, values)
 
-_CLOCK = _Layout().prim('i').prim('I').build()
+
+_CLOCK_LAYOUT = _Layout().prim('i', name='sec').prim('I', name='nanosec')
+_CLOCK = _CLOCK_LAYOUT.build()
 
 
 def clock(ns: int) -> bytes:
     """``rosgraph_msgs/Clock``."""
     sec, nsec = divmod(int(ns), _NS)
     return _CLOCK.pack(ENCAPSULATION, sec, nsec)
+
+
+_CLOCK_BATCH = _Batch(_CLOCK_LAYOUT, clock(0))
+
+
+def clock_many(stamps_ns: ArrayLike) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``rosgraph_msgs/Clock`` messages: ``(buf, offsets)``."""
+    sec, nsec = _stamps(stamps_ns)
+    return _CLOCK_BATCH.pack(sec.size, {'sec': sec, 'nanosec': nsec})
 
 
 _STAMPED: dict[tuple[str, int], Stamped] = {}
@@ -173,14 +287,60 @@ def temperature(ns: int, frame: str, value: float, variance: float) -> bytes:
     return _stamped(frame, 2).pack(ns, (float(value), float(variance)))
 
 
-def joint_state(ns: int, frame: str, names: Sequence[str], position: Any, velocity: Any,
-                effort: Any) -> bytes:
-    """``sensor_msgs/JointState`` (``effort`` may be empty)."""
+def _joint_states(frame: str, names: Sequence[str]) -> JointStates:
     key = (frame, tuple(names))
     js = _JOINT_STATES.get(key)
     if js is None:
         js = _JOINT_STATES[key] = JointStates(frame, names)
-    return js.pack(ns, position, velocity, effort)
+    return js
+
+
+def joint_state(ns: int, frame: str, names: Sequence[str], position: Any, velocity: Any,
+                effort: Any) -> bytes:
+    """``sensor_msgs/JointState`` (``effort`` may be empty)."""
+    return _joint_states(frame, names).pack(ns, position, velocity, effort)
+
+
+def joint_state_many(stamps_ns: ArrayLike, frame: str, names: Sequence[str],
+                     position: ArrayLike, velocity: ArrayLike, effort: ArrayLike
+                     ) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``sensor_msgs/JointState`` messages (see :meth:`JointStates.pack_many`)."""
+    return _joint_states(frame, names).pack_many(stamps_ns, position, velocity, effort)
+
+
+def pose_stamped_many(stamps_ns: ArrayLike, frame: str, p: ArrayLike, quat: ArrayLike
+                      ) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``geometry_msgs/PoseStamped``: ``p`` (N, 3), ``quat`` (N, 4) [x, y, z, w]."""
+    n = np.asarray(stamps_ns).shape[0]
+    values = np.hstack((_columns('p', p, n, 3), _columns('quat', quat, n, 4)))
+    return _stamped(frame, 7).pack_many(stamps_ns, values)
+
+
+def twist_stamped_many(stamps_ns: ArrayLike, frame: str, V: ArrayLike
+                       ) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``geometry_msgs/TwistStamped``: ``V`` (N, 6) = [vx, vy, vz, wx, wy, wz]."""
+    return _stamped(frame, 6).pack_many(stamps_ns, V)
+
+
+def wrench_stamped_many(stamps_ns: ArrayLike, frame: str, F: ArrayLike
+                        ) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``geometry_msgs/WrenchStamped``: ``F`` (N, 6) = [fx, fy, fz, tx, ty, tz]."""
+    return _stamped(frame, 6).pack_many(stamps_ns, F)
+
+
+def vector3_stamped_many(stamps_ns: ArrayLike, frame: str, v: ArrayLike
+                         ) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``geometry_msgs/Vector3Stamped``: ``v`` (N, 3)."""
+    return _stamped(frame, 3).pack_many(stamps_ns, v)
+
+
+def temperature_many(stamps_ns: ArrayLike, frame: str, value: ArrayLike, variance: ArrayLike
+                     ) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``sensor_msgs/Temperature``: ``value`` (N,) [°C], ``variance`` (N,)."""
+    n = np.asarray(stamps_ns).shape[0]
+    values = np.stack((_columns('value', value, n, None),
+                       _columns('variance', variance, n, None)), axis=1)
+    return _stamped(frame, 2).pack_many(stamps_ns, values)
 
 
 _MULTI_ARRAY: dict[int, Callable[..., bytes]] = {}
@@ -197,13 +357,41 @@ def float64_multi_array(data: Any) -> bytes:
     return pack(ENCAPSULATION, 0, 0, len(d), *d)
 
 
-_F64 = _Layout().prim('d').build()
+_MULTI_ARRAY_BATCH: dict[int, _Batch] = {}
+
+
+def float64_multi_array_many(data: ArrayLike) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``std_msgs/Float64MultiArray`` of m elements each (empty layout): ``data`` (N, m)."""
+    d = np.asarray(data, dtype=np.float64)
+    if d.ndim != 2:
+        raise ValueError(f'data must have shape (N, m), got {d.shape}')
+    m = d.shape[1]
+    batch = _MULTI_ARRAY_BATCH.get(m)
+    if batch is None:
+        layout = _Layout().prim('I').prim('I').double_seq(m, 'data')
+        batch = _MULTI_ARRAY_BATCH[m] = _Batch(layout, float64_multi_array(np.zeros(m)))
+    return batch.pack(d.shape[0], {'data': d if m > 1 else d[:, 0]} if m else {})
+
+
+_F64_LAYOUT = _Layout().prim('d', name='data')
+_F64 = _F64_LAYOUT.build()
 _BOOL = _Layout().prim('B').build()
 
 
 def float64(value: float) -> bytes:
     """``std_msgs/Float64``."""
     return _F64.pack(ENCAPSULATION, float(value))
+
+
+_F64_BATCH = _Batch(_F64_LAYOUT, float64(0.0))
+
+
+def float64_many(values: ArrayLike) -> tuple[bytes, NDArray[np.int64]]:
+    """N ``std_msgs/Float64``: ``values`` (N,)."""
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim != 1:
+        raise ValueError(f'values must have shape (N,), got {v.shape}')
+    return _F64_BATCH.pack(v.size, {'data': v})
 
 
 def boolean(value: bool) -> bytes:
