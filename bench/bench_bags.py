@@ -163,7 +163,9 @@ def main() -> None:
         # Per-message encode + write, as the direct runner does it, against bulk; the
         # message-time bound only (no wall-clock bound), so that both give the same file.
         policy = writer_mod.ChunkPolicy(period=0.0)
-        w = _writer(d / 'permsg', topics, chunking=policy)
+        (d / 'permsg').mkdir()
+        (d / 'bulk').mkdir()
+        w = _writer(d / 'permsg' / 'bag', topics, chunking=policy)
         t0 = time.perf_counter()
         for k in range(n):
             ts = int(vals['stamps'][k])
@@ -171,7 +173,7 @@ def main() -> None:
                 w.write(topic, ts, f(k))
         w.close()
         permsg = (time.perf_counter() - t0) / len(raws) * 1e6
-        w = _writer(d / 'bulk', topics, chunking=policy)
+        w = _writer(d / 'bulk' / 'bag', topics, chunking=policy)
         t0 = time.perf_counter()
         parts = bulk(vals)
         t_enc = time.perf_counter()
@@ -181,8 +183,8 @@ def main() -> None:
         w.close()
         t1 = time.perf_counter()
         bulk_us = (t1 - t0) / len(raws) * 1e6
-        same = ((d / 'permsg' / 'permsg.mcap').read_bytes()
-                == (d / 'bulk' / 'bulk.mcap').read_bytes())
+        same = ((d / 'permsg' / 'bag' / 'bag.mcap').read_bytes()
+                == (d / 'bulk' / 'bag' / 'bag.mcap').read_bytes())
         out.update({'encode_write_us_per_message': permsg, 'bulk_us_per_message': bulk_us,
                     'bulk_encode_us_per_message': (t_enc - t0) / len(raws) * 1e6,
                     'per_message_over_bulk': permsg / bulk_us, 'bulk_file_identical': same})

@@ -165,3 +165,96 @@ def test_the_bytes_the_nodes_publish_decode_in_rclpy_to_the_values_given():
     assert list(deserialize_message(cdr.float64_multi_array(jac), Float64MultiArray).data) == jac
     text = '{"mode": "force", "fault": null}'
     assert deserialize_message(cdr.string(text), String).data == text
+
+
+BATCH_TYPES = ['rosgraph_msgs/msg/Clock', 'sensor_msgs/msg/JointState',
+               'geometry_msgs/msg/PoseStamped', 'geometry_msgs/msg/TwistStamped',
+               'geometry_msgs/msg/WrenchStamped', 'geometry_msgs/msg/Vector3Stamped',
+               'sensor_msgs/msg/Temperature', 'std_msgs/msg/Float64',
+               'std_msgs/msg/Float64MultiArray']
+
+
+def _batch_case(msgtype: str, rng: random.Random, n: int):
+    """(rosbags messages, per-message bytes, batch (buf, offsets)) of n random messages of one
+    fixed layout (frame, names and lengths drawn once)."""
+    stamps = np.array([rng.choice(STAMPS + [rng.randrange(-2**31 * 10**9, 2**31 * 10**9)])
+                       for _ in range(n)], dtype=np.int64)
+    frame = rng.choice(FRAMES)
+
+    def cols(m):
+        return np.array([_values(rng, m) for _ in range(n)]).reshape(n, m)
+    s = [int(x) for x in stamps]
+    if msgtype == 'rosgraph_msgs/msg/Clock':
+        return ([T[msgtype](clock=_time(x)) for x in s], [cdr.clock(x) for x in s],
+                cdr.clock_many(stamps))
+    if msgtype == 'sensor_msgs/msg/JointState':
+        m = rng.choice([1, 6, 7])
+        names = [f'j{k}' * rng.randrange(1, 4) for k in range(m)]
+        p, v, e = cols(m), cols(rng.choice([0, m])), cols(rng.choice([0, m]))
+        msgs = [T[msgtype](header=_header(x, frame), name=names, position=p[i],
+                           velocity=v[i], effort=e[i]) for i, x in enumerate(s)]
+        js = cdr.JointStates(frame, names)
+        return (msgs, [js.pack(x, p[i], v[i], e[i]) for i, x in enumerate(s)],
+                js.pack_many(stamps, p, v, e))
+    if msgtype == 'geometry_msgs/msg/PoseStamped':
+        x = cols(7)
+        msgs = [T[msgtype](header=_header(t, frame), pose=T['geometry_msgs/msg/Pose'](
+            position=T['geometry_msgs/msg/Point'](x=r[0], y=r[1], z=r[2]),
+            orientation=T['geometry_msgs/msg/Quaternion'](x=r[3], y=r[4], z=r[5], w=r[6])))
+            for t, r in zip(s, x)]
+        return (msgs, [cdr.pose_stamped(t, frame, r[:3], r[3:]) for t, r in zip(s, x)],
+                cdr.pose_stamped_many(stamps, frame, x[:, :3], x[:, 3:]))
+    if msgtype in ('geometry_msgs/msg/TwistStamped', 'geometry_msgs/msg/WrenchStamped'):
+        x = cols(6)
+        if msgtype.endswith('TwistStamped'):
+            msgs = [T[msgtype](header=_header(t, frame), twist=T['geometry_msgs/msg/Twist'](
+                linear=_vec3(r[:3]), angular=_vec3(r[3:]))) for t, r in zip(s, x)]
+            return (msgs, [cdr.twist_stamped(t, frame, r) for t, r in zip(s, x)],
+                    cdr.twist_stamped_many(stamps, frame, x))
+        msgs = [T[msgtype](header=_header(t, frame), wrench=T['geometry_msgs/msg/Wrench'](
+            force=_vec3(r[:3]), torque=_vec3(r[3:]))) for t, r in zip(s, x)]
+        return (msgs, [cdr.wrench_stamped(t, frame, r) for t, r in zip(s, x)],
+                cdr.wrench_stamped_many(stamps, frame, x))
+    if msgtype == 'geometry_msgs/msg/Vector3Stamped':
+        x = cols(3)
+        return ([T[msgtype](header=_header(t, frame), vector=_vec3(r)) for t, r in zip(s, x)],
+                [cdr.vector3_stamped(t, frame, r) for t, r in zip(s, x)],
+                cdr.vector3_stamped_many(stamps, frame, x))
+    if msgtype == 'sensor_msgs/msg/Temperature':
+        x = cols(2)
+        return ([T[msgtype](header=_header(t, frame), temperature=r[0], variance=r[1])
+                 for t, r in zip(s, x)],
+                [cdr.temperature(t, frame, r[0], r[1]) for t, r in zip(s, x)],
+                cdr.temperature_many(stamps, frame, x[:, 0], x[:, 1]))
+    if msgtype == 'std_msgs/msg/Float64':
+        x = cols(1)[:, 0]
+        return ([T[msgtype](data=v) for v in x], [cdr.float64(v) for v in x],
+                cdr.float64_many(x))
+    m = rng.choice([0, 1, 6])
+    x = cols(m)
+    layout = T['std_msgs/msg/MultiArrayLayout'](dim=[], data_offset=0)
+    return ([T[msgtype](layout=layout, data=r) for r in x],
+            [cdr.float64_multi_array(r) for r in x], cdr.float64_multi_array_many(x))
+
+
+@pytest.mark.parametrize('msgtype', BATCH_TYPES)
+def test_batch_bytes_equal_per_message_bytes_and_rosbags_serialize_cdr(msgtype):
+    rng = random.Random('batch ' + msgtype)
+    for n in (1, 2, 57, 200):
+        msgs, singles, (buf, offsets) = _batch_case(msgtype, rng, n)
+        assert offsets.shape == (n + 1,) and offsets[0] == 0 and offsets[-1] == len(buf)
+        got = [buf[offsets[i]:offsets[i + 1]] for i in range(n)]
+        assert got == singles
+        assert got == [bytes(TYPESTORE.serialize_cdr(m, msgtype)) for m in msgs]
+
+
+def test_batch_encoders_refuse_wrong_shapes_and_stamps_outside_int32_seconds():
+    with pytest.raises(ValueError, match=r'values must have shape \(2, 6\), got \(2, 5\)'):
+        cdr.Stamped('tool', 6).pack_many(np.array([1, 2]), np.zeros((2, 5)))
+    with pytest.raises(ValueError, match=r'velocity must have shape \(2, m\), got \(3, 6\)'):
+        cdr.JointStates('', ['a']).pack_many(np.array([1, 2]), np.zeros((2, 1)),
+                                             np.zeros((3, 6)), np.zeros((2, 0)))
+    with pytest.raises(ValueError, match='stamps_ns must lie within int32 seconds'):
+        cdr.clock_many(np.array([2**31 * 10**9]))
+    with pytest.raises(ValueError, match='stamps_ns must be a 1-D integer array'):
+        cdr.clock_many(np.array([1.5]))

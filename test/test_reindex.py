@@ -249,8 +249,7 @@ def test_a_corrupted_byte_inside_a_chunk_is_named_and_reindex_drops_only_that_ch
     assert sorted(got) == sorted(messages[:first] + messages[first + lost:])
 
 
-def test_a_truncated_bag_is_refused_then_reindexed_with_the_last_chunk_dropped(tmp_path,
-                                                                                capsys):
+def test_a_truncated_bag_is_refused_then_reindexed_without_its_last_chunk(tmp_path, capsys):
     bag = tmp_path / 'bag'
     messages = _bag(bag)
     mcap = bag / 'bag.mcap'

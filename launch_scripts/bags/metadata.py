@@ -14,7 +14,8 @@ import io
 import os
 from pathlib import Path
 import re
-from typing import Any, Sequence
+import sys
+from typing import Any, Callable, Sequence
 
 from launch_scripts.common.errors import BagError
 
@@ -106,14 +107,74 @@ def write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def _exchange_function() -> Callable[[Path, Path], bool] | None:
+    """Linux ``renameat2(RENAME_EXCHANGE)``: swap two names atomically, or None."""
+    if sys.platform != 'linux':
+        return None
+    try:
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    at_fdcwd, rename_exchange = -100, 2
+
+    def exchange(a: Path, b: Path) -> bool:
+        return int(fn(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)) == 0
+    return exchange
+
+
+_EXCHANGE = _exchange_function()
+
+
+class Rewriter:
+    """Replace one file many times, atomically and cheaply (a bag's metadata.yaml).
+
+    ``os.replace`` over an existing file makes ext4 write the new file's data out first
+    (its replace-by-rename safeguard): 0.2-3 ms a time on a busy disk. Instead the temporary
+    file beside it is rewritten in place (no truncation to zero, which triggers the same) and
+    the two names are swapped with ``renameat2(RENAME_EXCHANGE)``, ~10 µs: the file is always
+    there, whole, old or new. Where that call is missing, ``os.replace``. :meth:`finish`
+    writes the last version with ``os.replace``, which leaves no temporary file behind.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.tmp = self.path.with_name(self.path.name + '.tmp')
+        self._exchange = _EXCHANGE
+
+    def write(self, text: str) -> None:
+        if self._exchange is not None and self.path.exists():
+            data = text.encode()
+            fd = os.open(self.tmp, os.O_WRONLY | os.O_CREAT, 0o644)
+            try:
+                done = 0
+                while done < len(data):
+                    done += os.pwrite(fd, data[done:], done)
+                os.ftruncate(fd, len(data))
+            finally:
+                os.close(fd)
+            if self._exchange(self.tmp, self.path):
+                return
+            self._exchange = None  # e.g. a file system without it: plain replace from now on
+        write_atomic(self.path, text)
+
+    def finish(self, text: str) -> None:
+        write_atomic(self.path, text)
+
+
 _SENTINEL = 8_765_432_100_000_000_000  # > any stamp a bag holds, < 2**63: dumped as digits
 
 
 class LiveMetadata:
-    """``metadata.yaml`` of a bag being written, re-rendered cheaply with the counts so far.
+    """``metadata.yaml`` of a bag being written, re-rendered cheaply with the counts so far,
+    and the serialized metadata of the MCAP's ``rosbag2`` record (``ros_distro: rosbags``,
+    as rosbags writes it).
 
-    The YAML is dumped once with distinct sentinel integers in place of every count and time,
-    which become ``str.format`` fields; :meth:`text` then only formats numbers.
+    The YAML is dumped once with distinct sentinel integers in place of every count and time;
+    :meth:`text` then only puts the numbers between the pieces of text around them.
     """
 
     def __init__(self, topics: Sequence[TopicMeta], file: str) -> None:
@@ -123,15 +184,41 @@ class LiveMetadata:
         # Fields 0..n-1: topic counts; n: start; n+1: duration; n+2: total count.
         info = bag_metadata(topics, [_SENTINEL + i for i in range(n)], file=file,
                             start=_SENTINEL + n, end=_SENTINEL + n)
-        info['duration'] = info['files'][0]['duration'] = {'nanoseconds': _SENTINEL + n + 1}
-        info['message_count'] = info['files'][0]['message_count'] = _SENTINEL + n + 2
-        text = metadata_text(info).replace('{', '{{').replace('}', '}}')
-        self._fmt = re.sub(r'\b8765432100000000(\d{3})\b', lambda m: '{%d}' % int(m[1]), text)
+        for d in (info, info['files'][0]):  # separate objects: no YAML anchors
+            d['duration'] = {'nanoseconds': _SENTINEL + n + 1}
+            d['message_count'] = _SENTINEL + n + 2
+        text = metadata_text(info)
+        # The inner mapping alone: the same lines without the top key, two spaces less.
+        lines = text.splitlines()
+        if lines[0] != 'rosbag2_bagfile_information:' or any(
+                not line.startswith('  ') for line in lines[1:]):
+            raise AssertionError('unexpected metadata layout')  # ruamel changed its output
+        inner = '\n'.join(line[2:] for line in lines[1:])
+        inner = inner.replace(f'ros_distro: {DISTRO}', 'ros_distro: rosbags').strip()
+        # Text pieces between the numbers, and which number goes after each piece.
+        number = re.compile(r'\b8765432100000000(\d{3})\b')
+        self._pieces = number.split(text)
+        self._inner_pieces = number.split(inner)
         self.n = n
+
+    @staticmethod
+    def _join(pieces: list[str], values: list[int]) -> str:
+        out = pieces[:]
+        out[1::2] = [str(values[int(k)]) for k in pieces[1::2]]
+        return ''.join(out)
+
+    def _values(self, counts: Sequence[int], start: int, end: int) -> list[int]:
+        if len(counts) != self.n:
+            raise ValueError(f'counts has {len(counts)} entries for {self.n} topics')
+        return [*counts, start, max(0, end - start), sum(counts)]
 
     def text(self, counts: Sequence[int], start: int, end: int) -> str:
         """The file for ``counts`` per topic and messages stamped ``start`` .. ``end`` [ns]."""
-        return self._fmt.format(*counts, start, max(0, end - start), sum(counts))
+        return self._join(self._pieces, self._values(counts, start, end))
+
+    def serialized(self, counts: Sequence[int], start: int, end: int) -> str:
+        """The MCAP ``rosbag2`` record's text for the same numbers."""
+        return self._join(self._inner_pieces, self._values(counts, start, end))
 
 
 def read_metadata(path: Path) -> dict[str, Any]:

@@ -493,6 +493,7 @@ def reindex(bag: Path) -> ReindexReport:
         os.fsync(out.fileno())
     os.replace(tmp, mcap)
     info['ros_distro'] = 'jazzy'
+    # Through metadata.yaml.tmp, so a killed writer's leftover temporary file goes too.
     write_atomic(folder / 'metadata.yaml', metadata_text(info))
     return ReindexReport(
         bag=folder, file=mcap, messages=sum(counts.values()), chunks=len(scan.chunks),

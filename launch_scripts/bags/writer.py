@@ -37,8 +37,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 
 from launch_scripts.bags import mcap_records as rec
 from launch_scripts.bags.catalogue import qos_of, TYPESTORE
-from launch_scripts.bags.metadata import bag_metadata, LiveMetadata, metadata_text
-from launch_scripts.bags.metadata import serialized_metadata, TopicMeta, write_atomic
+from launch_scripts.bags.metadata import LiveMetadata, Rewriter, TopicMeta
 from launch_scripts.common.paramspec import as_dict, build, param
 
 FAST_MCAP_ROSBAGS = '0.11.9'
@@ -48,7 +47,6 @@ _HEAD = rec.MESSAGE_HEAD
 _HEAD_DTYPE = np.dtype([('op', 'u1'), ('len', '<u8'), ('cid', '<u2'), ('seq', '<u4'),
                         ('log', '<u8'), ('pub', '<u8')])
 _HEAD_SIZE = _HEAD.size
-_ROSBAGS_DISTRO = 'rosbags'  # what rosbags writes into the MCAP's own copy of the metadata
 
 
 @dataclass(frozen=True)
@@ -166,6 +164,7 @@ class BagWriter:
                         for c in self._writer.connections
                         if isinstance(c.ext, ConnectionExtRosbag2)]
         self._live = LiveMetadata(self._topics, self._mcap.name)
+        self._meta = Rewriter(self.path / 'metadata.yaml')
         self._size = self.chunking.size
         self._span = int(round(self.chunking.span * 1e9))
         self._span_min = self.chunking.span_min_size
@@ -175,7 +174,7 @@ class BagWriter:
 
     def _write_metadata(self) -> None:
         counts = [self._on_disk[c.id] for c in self._writer.connections]
-        write_atomic(self.path / 'metadata.yaml', self._live.text(counts, self._t0, self._t1))
+        self._meta.write(self._live.text(counts, self._t0, self._t1))
 
     # --- per message -------------------------------------------------------------------------
 
@@ -302,11 +301,14 @@ class BagWriter:
         per = np.bincount(cids, minlength=max(self._ids.values()) + 1)
         for topic, cid in self._ids.items():
             self.counts[topic] += int(per[cid])
-        sizes = np.diff(off)
+        records, starts = _message_records(cids, stamps, data, off)
+        view = memoryview(records)
         i = 0
         while i < n:
-            k, full = self._run(stamps, sizes, i)
-            self._append_run(cids[i:i + k], stamps[i:i + k], data, off[i:i + k + 1])
+            k, full = self._run(stamps, starts, i)
+            base = self._bio.tell()
+            self._bio.write(view[starts[i]:starts[i + k]])
+            self._index_run(cids[i:i + k], stamps[i:i + k], starts[i:i + k] + (base - starts[i]))
             i += k
             if full:
                 self._close_chunk()
@@ -325,16 +327,17 @@ class BagWriter:
             raise ValueError(f'write_records: topic {exc.args[0]!r} is not in this bag; its '
                              f'topics: {sorted(self._ids)}') from None
 
-    def _run(self, stamps: NDArray[np.int64], sizes: NDArray[np.int64], i: int
+    def _run(self, stamps: NDArray[np.int64], starts: NDArray[np.int64], i: int
              ) -> tuple[int, bool]:
-        """How many messages from ``i`` on go into the open chunk, and whether the last of them
-        crosses a bound (the chunk is then closed after it), exactly as :meth:`write` does."""
+        """How many records from ``i`` on go into the open chunk, and whether the last of them
+        crosses a bound (the chunk is then closed after it), exactly as :meth:`write` does.
+        ``starts``: offsets of the records (and their end) in the buffer of all records."""
         n = stamps.size
-        base = self._bio.tell()
+        base = self._bio.tell() - int(starts[i])
         w = 256
         while True:
             j = min(n, i + w)
-            size = base + np.cumsum(sizes[i:j] + _HEAD_SIZE)
+            size = base + starts[i + 1:j + 1]  # chunk size after each record
             hit = size > self._size
             if self._span:
                 hi = np.maximum(np.maximum.accumulate(stamps[i:j]), self._c1)
@@ -347,50 +350,28 @@ class BagWriter:
                 return j - i, False
             w *= 4
 
-    def _append_run(self, cids: NDArray[np.uint16], stamps: NDArray[np.int64],
-                    data: NDArray[np.uint8], off: NDArray[np.int64]) -> None:
-        """Message records of ``len(cids)`` messages into the open chunk, and their index."""
-        m = cids.size
-        sizes = np.diff(off)
-        head = np.empty(m, dtype=_HEAD_DTYPE)
-        head['op'] = 0x05
-        head['len'] = sizes + (_HEAD_SIZE - 9)
-        head['cid'] = cids
-        head['seq'] = 0
-        head['log'] = stamps
-        head['pub'] = stamps
-        payload = data[off[0]:off[-1]]
-        starts = _HEAD_SIZE * np.arange(m, dtype=np.int64) + (off[:-1] - off[0])
-        out: NDArray[np.uint8]
-        if np.all(sizes == sizes[0]):
-            rows = np.empty((m, _HEAD_SIZE + int(sizes[0])), dtype=np.uint8)
-            rows[:, :_HEAD_SIZE] = head.view(np.uint8).reshape(m, _HEAD_SIZE)
-            rows[:, _HEAD_SIZE:] = payload.reshape(m, int(sizes[0]))
-            out = rows.reshape(-1)
-        else:
-            out = np.empty(_HEAD_SIZE * m + payload.size, dtype=np.uint8)
-            at = (starts[:, None] + np.arange(_HEAD_SIZE)).ravel()
-            rest = np.ones(out.size, dtype=bool)
-            rest[at] = False
-            out[at] = head.view(np.uint8)
-            out[rest] = payload
-        base = self._bio.tell()
-        self._bio.write(out.data)
-        pos = starts + base
-        # Index entries per channel, channels in the order they first appear (as write()).
+    def _index_run(self, cids: NDArray[np.uint16], stamps: NDArray[np.int64],
+                   pos: NDArray[np.int64]) -> None:
+        """Index entries of records appended at chunk offsets ``pos``: per channel in record
+        order, new channels in the order they first appear (what :meth:`write` builds)."""
         order = np.argsort(cids, kind='stable')
+        pairs = np.empty((cids.size, 2), dtype=np.int64)
+        pairs[:, 0] = stamps[order]
+        pairs[:, 1] = pos[order]
+        flat = pairs.ravel().tolist()
         sorted_cids = cids[order]
-        bounds = np.flatnonzero(np.diff(sorted_cids)) + 1
-        groups = np.split(order, bounds)
-        for g in sorted(groups, key=lambda g: int(g[0])):
-            cid = int(cids[g[0]])
-            pairs = np.empty((g.size, 2), dtype=np.int64)
-            pairs[:, 0] = stamps[g]
-            pairs[:, 1] = pos[g]
-            entries = self._index.get(cid)
+        bounds = np.flatnonzero(sorted_cids[1:] != sorted_cids[:-1]) + 1
+        lo = [0] + bounds.tolist()
+        hi = bounds.tolist() + [cids.size]
+        groups = sorted(zip(order[lo].tolist(), lo, hi))  # by first appearance
+        index = self._index
+        for first, a, b in groups:
+            cid = int(cids[first])
+            entries = index.get(cid)
             if entries is None:
-                entries = self._index[cid] = []
-            entries.extend(pairs.ravel().tolist())
+                index[cid] = flat[2 * a:2 * b]
+            else:
+                entries += flat[2 * a:2 * b]
         self._c0 = min(self._c0, int(stamps.min()))
         self._c1 = max(self._c1, int(stamps.max()))
 
@@ -410,15 +391,58 @@ class BagWriter:
         if self._bio.tell():
             self._close_chunk(metadata=False)
         counts = [self._on_disk[c.id] for c in self._writer.connections]
-        info = bag_metadata(self._topics, counts, file=self._mcap.name, start=self._t0,
-                            end=self._t1, distro=_ROSBAGS_DISTRO)
         summary = rec.Summary(schemas=self._schemas, channels=self._channels,
                               chunk_indexes=self._chunk_indexes, channel_counts=self._on_disk,
-                              start=self._t0, end=self._t1, metadata=serialized_metadata(info))
+                              start=self._t0, end=self._t1,
+                              metadata=self._live.serialized(counts, self._t0, self._t1))
         self._file.write(rec.finish(summary, at=self._pos, data_crc=self._crc))
         self._file.close()
-        info['ros_distro'] = 'jazzy'
-        write_atomic(meta, metadata_text(info))
+        self._meta.finish(self._live.text(counts, self._t0, self._t1))
+
+
+def _message_records(cids: NDArray[np.uint16], stamps: NDArray[np.int64],
+                     data: NDArray[np.uint8], off: NDArray[np.int64]
+                     ) -> tuple[NDArray[np.uint8], NDArray[np.int64]]:
+    """The MCAP Message records of N messages, concatenated, and their N + 1 start offsets."""
+    m = cids.size
+    sizes = np.diff(off)
+    head = np.empty(m, dtype=_HEAD_DTYPE)
+    head['op'] = 0x05
+    head['len'] = sizes + (_HEAD_SIZE - 9)
+    head['cid'] = cids
+    head['seq'] = 0
+    head['log'] = stamps
+    head['pub'] = stamps
+    payload = data[off[0]:off[-1]]
+    starts = np.empty(m + 1, dtype=np.int64)
+    starts[:-1] = _HEAD_SIZE * np.arange(m, dtype=np.int64) + (off[:-1] - off[0])
+    starts[-1] = _HEAD_SIZE * m + payload.size
+    # Records that repeat with a short period p (what interleave() gives: the same topics, of
+    # the same sizes, every exchange): rows of p records, built column block by block.
+    again = np.flatnonzero(cids[1:65] == cids[0])
+    p = int(again[0]) + 1 if again.size else m
+    if p <= 64 and m % p == 0 and np.array_equal(
+            sizes.reshape(-1, p), np.broadcast_to(sizes[:p], (m // p, p))):
+        k = m // p
+        widths = sizes[:p].tolist()
+        rows = np.empty((k, _HEAD_SIZE * p + sum(widths)), dtype=np.uint8)
+        heads = head.view(np.uint8).reshape(k, p, _HEAD_SIZE)
+        pay = payload.reshape(k, -1) if payload.size else payload.reshape(k, 0)
+        col = pcol = 0
+        for j, w in enumerate(widths):
+            rows[:, col:col + _HEAD_SIZE] = heads[:, j, :]
+            col += _HEAD_SIZE
+            rows[:, col:col + w] = pay[:, pcol:pcol + w]
+            col += w
+            pcol += w
+        return rows.reshape(-1), starts
+    out = np.empty(int(starts[-1]), dtype=np.uint8)
+    at = (starts[:-1, None] + np.arange(_HEAD_SIZE)).ravel()
+    rest = np.ones(out.size, dtype=bool)
+    rest[at] = False
+    out[at] = head.view(np.uint8)
+    out[rest] = payload
+    return out, starts
 
 
 def interleave(parts: Sequence[tuple[str, ArrayLike, bytes, ArrayLike]]
