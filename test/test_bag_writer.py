@@ -159,8 +159,8 @@ def test_at_any_moment_the_bag_on_disk_holds_every_message_up_to_its_last_chunk(
             assert info['message_count'] == closed_at
             counts = {t['topic_metadata']['name']: t['message_count']
                       for t in info['topics_with_message_count']}
-            live = (copy / 'metadata.yaml').read_text().replace('bag.mcap',
-                                                                 f'copy{snapshots}.mcap')
+            live = (copy / 'metadata.yaml').read_text()
+            live = live.replace('bag.mcap', f'copy{snapshots}.mcap')
             report = reindex(copy)
             assert not report.finished and not report.dropped
             assert (copy / 'metadata.yaml').read_text() == live  # the same text, rebuilt

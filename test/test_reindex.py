@@ -271,6 +271,16 @@ def test_a_truncated_bag_is_refused_then_reindexed_without_its_last_chunk(tmp_pa
         messages[:kept])
 
 
+def test_reindex_refuses_a_bag_whose_writer_is_still_running(tmp_path):
+    w = BagWriter(tmp_path / 'live', {'/clock': TOPICS['/clock']})
+    w.write('/clock', 5, cdr.clock(5))
+    w.flush()
+    with pytest.raises(BagError, match='live.mcap: is being written by a running process'):
+        reindex(tmp_path / 'live')
+    w.close()
+    assert reindex(tmp_path / 'live').messages == 1
+
+
 def test_reindex_of_a_finished_bag_rewrites_the_same_bytes_even_without_metadata(tmp_path):
     bag = tmp_path / 'bag'
     _bag(bag, 400)

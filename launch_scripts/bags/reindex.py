@@ -426,6 +426,24 @@ def _mcap_of(bag: Path) -> tuple[Path, Path]:
     return bag, files[0]
 
 
+def _refuse_if_being_written(mcap: Path) -> None:
+    """BagError if a live writer holds the lock BagWriter takes on the file it writes."""
+    try:
+        import fcntl
+    except ImportError:
+        return
+    with open(mcap, 'rb') as f:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise BagError(mcap, 0, 'is being written by a running process (it holds the '
+                           "file's lock); stop the recorder or let the run finish first"
+                           ) from None
+        except OSError:
+            return
+        fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
 def reindex(bag: Path) -> ReindexReport:
     """Rebuild the MCAP file's summary and the bag's metadata.yaml from its intact chunks.
 
@@ -445,6 +463,7 @@ def reindex(bag: Path) -> ReindexReport:
         If there is no MCAP file, or it has no MCAP magic and Header.
     """
     folder, mcap = _mcap_of(bag)
+    _refuse_if_being_written(mcap)
     scan = scan_mcap(mcap)
     topics = _topics(scan, _old_hashes(folder / 'metadata.yaml'))
     counts = {cid: 0 for cid in scan.channels}

@@ -91,6 +91,17 @@ def _fast_mcap_ok(writer: Writer) -> bool:
             and isinstance(getattr(st.chunk, 'bio', None), io.BytesIO))
 
 
+def _lock(f: Any) -> None:
+    """Hold an exclusive advisory lock on the open MCAP file while writing it (released when
+    the file is closed or the process dies), so that ``fsw-cell reindex`` refuses a bag still
+    being written."""
+    try:
+        import fcntl
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except (ImportError, OSError):  # no flock here: reindex cannot tell, nothing else changes
+        pass
+
+
 class BagWriter:
     """Write raw CDR messages into a new rosbag2 MCAP bag, crash-safe (see module docstring).
 
@@ -151,6 +162,7 @@ class BagWriter:
         self._schemas = [rec.schema_record(s.id, s.name, s.encoding, s.data) for s in st.schemas]
         self._channels = [rec.channel_record(c.id, sids[c.schema], c.topic, c.message_encoding,
                                              c.metadata) for c in st.channels]
+        _lock(self._file)
         self._file.flush()
         self._pos = self._file.tell()
         self._crc = zlib.crc32(self._mcap.read_bytes()[:self._pos])  # magic + Header
