@@ -17,7 +17,7 @@ import sys
 import time
 
 from mcap.reader import make_reader
-from mcap.records import Chunk, Message
+from mcap.records import Chunk, Footer, Message
 from mcap.stream_reader import breakup_chunk, StreamReader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
@@ -271,6 +271,22 @@ def test_a_truncated_bag_is_refused_then_reindexed_without_its_last_chunk(tmp_pa
         messages[:kept])
 
 
+def test_a_corrupted_summary_is_named_and_reindex_rebuilds_it(tmp_path):
+    bag = tmp_path / 'bag'
+    _bag(bag, 400)
+    mcap = bag / 'bag.mcap'
+    data = bytearray(mcap.read_bytes())
+    footer = next(r for r in StreamReader(str(mcap)).records if isinstance(r, Footer))
+    data[footer.summary_start + 300] ^= 0x01
+    mcap.write_bytes(bytes(data))
+    with pytest.raises(BagError, match='summary section fails its CRC') as err:
+        check_bag(bag)
+    assert err.value.offset == footer.summary_start and err.value.path == mcap
+    report = reindex(bag)
+    assert report.finished and not report.dropped and report.messages == 400
+    assert check_bag(bag) == [mcap]
+
+
 def test_reindex_refuses_a_bag_whose_writer_is_still_running(tmp_path):
     w = BagWriter(tmp_path / 'live', {'/clock': TOPICS['/clock']})
     w.write('/clock', 5, cdr.clock(5))
@@ -289,7 +305,7 @@ def test_reindex_of_a_finished_bag_rewrites_the_same_bytes_even_without_metadata
     assert report.finished and not report.dropped and report.messages == 400
     assert {p.name: p.read_bytes() for p in bag.iterdir()} == before
     (bag / 'metadata.yaml').unlink()
-    with pytest.raises(BagError, match='metadata.yaml: missing .*fsw-cell reindex'):
+    with pytest.raises(BagError, match='metadata.yaml: missing; run .fsw-cell reindex'):
         check_bag(bag)
     reindex(bag)  # the type hashes come from the schemas now
     assert {p.name: p.read_bytes() for p in bag.iterdir()} == before

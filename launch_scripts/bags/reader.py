@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 import struct
 from typing import Any, Iterator, Sequence
+import zlib
 
 from rosbags.highlevel import AnyReader
 
@@ -33,8 +34,8 @@ def mcap_files(bag: Path) -> list[Path]:
     files = sorted(bag.glob('*.mcap'))
     if not (bag / 'metadata.yaml').exists():
         if files:
-            raise BagError(bag / 'metadata.yaml', 0, 'missing (the writer did not finish the '
-                           f'bag); {reindex_hint(bag)}')
+            raise BagError(bag / 'metadata.yaml', 0, f'missing; {reindex_hint(bag)} to '
+                           'rebuild it')
         raise BagError(bag / 'metadata.yaml', 0, 'missing: not a rosbag2 folder')
     if not files:
         raise BagError(bag, 0, 'holds no .mcap file')
@@ -60,24 +61,37 @@ def verify_mcap(path: Path, *, bag: Path | None = None) -> int:
         fails its CRC, bad magic, garbage. The message says to run ``fsw-cell reindex``.
     """
     from mcap.exceptions import McapError
-    from mcap.records import Message
+    from mcap.records import Footer, Message
     from mcap.stream_reader import StreamReader
 
     path = Path(path)
     count = 0
     at = 0
+    footer = None
     with open(path, 'rb') as f:
         reader = StreamReader(f, validate_crcs=True)
         try:
             for record in reader.records:
                 if isinstance(record, Message):
                     count += 1
+                elif isinstance(record, Footer):
+                    footer = record
                 # The records of a chunk come after the whole chunk was read: the file
                 # position is then the end of the chunk, where the next record starts.
                 at = f.tell()
         except (McapError, EOFError, struct.error, ValueError, OSError, OverflowError,
                 MemoryError, KeyError, IndexError, UnicodeDecodeError) as exc:
             raise _diagnose(path, bag or path, at, exc) from None
+        # The summary CRC (StreamReader does not check it): from the summary start through
+        # the footer's summary_offset_start field; ``at`` is the end of the footer record,
+        # whose last 4 bytes are the CRC.
+        if footer is not None and footer.summary_crc:
+            f.seek(footer.summary_start)
+            crc = zlib.crc32(f.read(max(0, at - 4 - footer.summary_start)))
+            if crc != footer.summary_crc:
+                raise BagError(path, footer.summary_start, f'summary section fails its CRC '
+                               f'(stored {footer.summary_crc:#010x}, computed {crc:#010x}); '
+                               f'{reindex_hint(bag or path)}')
     return count
 
 
