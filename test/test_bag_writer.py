@@ -186,8 +186,11 @@ def test_poll_closes_the_open_chunk_once_its_wall_time_bound_has_passed(tmp_path
     assert [ts for _, _, ts, _ in read_raw(tmp_path / 'bag')] == [1, 2]
 
 
-def test_write_records_gives_the_file_of_the_same_write_calls(tmp_path):
+@pytest.mark.parametrize('ordered', [False, True])
+def test_write_records_gives_the_file_of_the_same_write_calls(tmp_path, ordered):
     messages = _messages(5000, seed=7)
+    if ordered:  # non-decreasing stamps take another path through write_records
+        messages = [(t, s, r) for (t, _, r), s in zip(messages, sorted(m[1] for m in messages))]
     policy = ChunkPolicy(period=0.0, size=65536, span=0.03, span_min_size=2000)
     _write(tmp_path / 'a' / 'bag', messages, chunking=policy)
     (tmp_path / 'b').mkdir()

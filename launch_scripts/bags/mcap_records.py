@@ -15,8 +15,10 @@ writes zeros). This module does not import rclpy.
 
 from __future__ import annotations
 
+import array
 from dataclasses import dataclass
 import struct
+import sys
 from typing import Mapping, Sequence
 import zlib
 
@@ -47,6 +49,7 @@ MESSAGE_HEAD = struct.Struct('<BQHIQQ')
 # uncompressed CRC, compression (empty string: its uint32 length 0), records length.
 CHUNK_HEAD = struct.Struct('<BQQQQIIQ')
 RECORD_HEAD = struct.Struct('<BQ')
+_INDEX_HEAD = struct.Struct('<BQHI')  # MessageIndex: opcode, length, channel id, entries length
 _U32 = struct.Struct('<I')
 
 
@@ -102,9 +105,12 @@ def message_indexes(index: Mapping[int, Sequence[int]], at: int
     for cid, entries in index.items():
         offsets.append((cid, at))
         n = len(entries)
-        rec = struct.pack(f'<BQHI{n}Q', OP_MESSAGE_INDEX, 6 + 8 * n, cid, 8 * n, *entries)
-        out.append(rec)
-        at += len(rec)
+        values = array.array('Q', entries)
+        if sys.byteorder == 'big':
+            values.byteswap()
+        out.append(_INDEX_HEAD.pack(OP_MESSAGE_INDEX, 6 + 8 * n, cid, 8 * n))
+        out.append(values.tobytes())
+        at += 15 + 8 * n
     return b''.join(out), offsets
 
 

@@ -133,35 +133,57 @@ class Rewriter:
     """Replace one file many times, atomically and cheaply (a bag's metadata.yaml).
 
     ``os.replace`` over an existing file makes ext4 write the new file's data out first
-    (its replace-by-rename safeguard): 0.2-3 ms a time on a busy disk. Instead the temporary
-    file beside it is rewritten in place (no truncation to zero, which triggers the same) and
-    the two names are swapped with ``renameat2(RENAME_EXCHANGE)``, ~10 µs: the file is always
-    there, whole, old or new. Where that call is missing, ``os.replace``. :meth:`finish`
-    writes the last version with ``os.replace``, which leaves no temporary file behind.
+    (its replace-by-rename safeguard): 0.2-3 ms a time on a busy disk. Instead two files are
+    kept open, the file and a temporary one beside it: the new text goes into the temporary
+    one in place (no truncation to zero, which triggers the same safeguard), and the two names
+    are swapped with ``renameat2(RENAME_EXCHANGE)`` — two system calls, ~10 µs, and the file is
+    always there, whole, old or new. Where that call is missing, ``os.replace``.
+    :meth:`finish` writes the last version with ``os.replace``, which leaves no temporary
+    file behind.
     """
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self.tmp = self.path.with_name(self.path.name + '.tmp')
         self._exchange = _EXCHANGE
+        self._fds: list[int] = []  # open files: [named tmp, named path]
+        self._sizes: list[int] = []
 
     def write(self, text: str) -> None:
-        if self._exchange is not None and self.path.exists():
-            data = text.encode()
-            fd = os.open(self.tmp, os.O_WRONLY | os.O_CREAT, 0o644)
-            try:
-                done = 0
-                while done < len(data):
-                    done += os.pwrite(fd, data[done:], done)
-                os.ftruncate(fd, len(data))
-            finally:
-                os.close(fd)
-            if self._exchange(self.tmp, self.path):
-                return
-            self._exchange = None  # e.g. a file system without it: plain replace from now on
+        """Replace the file's content by ``text``."""
+        if self._exchange is None:
+            write_atomic(self.path, text)
+            return
+        data = text.encode()
+        if not self._fds:
+            write_atomic(self.path, text)
+            self._fds = [os.open(self.tmp, os.O_RDWR | os.O_CREAT, 0o644),
+                         os.open(self.path, os.O_RDWR)]
+            self._sizes = [os.fstat(fd).st_size for fd in self._fds]
+            return
+        fd = self._fds[0]
+        done = 0
+        while done < len(data):
+            done += os.pwrite(fd, data[done:], done)
+        if len(data) < self._sizes[0]:
+            os.ftruncate(fd, len(data))
+        self._sizes[0] = len(data)
+        if self._exchange(self.tmp, self.path):
+            self._fds.reverse()
+            self._sizes.reverse()
+            return
+        self._close()
+        self._exchange = None  # e.g. a file system without it: plain replace from now on
         write_atomic(self.path, text)
 
+    def _close(self) -> None:
+        for fd in self._fds:
+            os.close(fd)
+        self._fds = []
+
     def finish(self, text: str) -> None:
+        """Write the last version; no temporary file remains."""
+        self._close()
         write_atomic(self.path, text)
 
 

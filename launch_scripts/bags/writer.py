@@ -8,9 +8,10 @@ record by record), with three differences:
 - chunks are closed not only at 1 MiB but also every :attr:`ChunkPolicy.period` of wall time
   and :attr:`ChunkPolicy.span` of message time; each closed chunk reaches the operating system
   at once (``flush``), and ``metadata.yaml`` — written when the bag is opened — is replaced
-  (temporary file + rename) with the counts so far. A writer killed at any moment (SIGKILL,
-  out of memory) leaves a bag that loses at most the open chunk, and that
-  ``fsw-cell reindex`` (:mod:`launch_scripts.bags.reindex`) completes;
+  atomically (a temporary file swapped in by rename, :class:`~launch_scripts.bags.metadata.
+  Rewriter`) with the counts so far. A writer killed at any moment (SIGKILL, out of memory)
+  leaves a bag that loses at most the open chunk, and that ``fsw-cell reindex``
+  (:mod:`launch_scripts.bags.reindex`) completes;
 - chunk CRCs, the data-section CRC (``DataEnd``) and the summary CRC (``Footer``) are computed
   (rosbags writes zeros);
 - :meth:`BagWriter.write_records` appends many messages in one call (numpy), giving the same
@@ -61,7 +62,7 @@ class ChunkPolicy:
                           desc='wall time from one chunk close to the next message that closes '
                           'the next (0: no bound); the most a killed writer loses',
                           source='[est: 25 ms = 100 of the ~4000 messages/s the cell publishes, '
-                          '0.4 % of a 6 s recording; ~40 closes/s at ~0.2 ms each]')
+                          '0.4 % of a 6 s recording; ~40 closes/s at ~0.1 ms each]')
     span: float = param(0.05, unit='s', lo=0.0, hi=3600.0,
                         desc='message time spanned by the stamps of a chunk before it is closed '
                         '(0: no bound); the loss in bag time of a writer running faster than '
@@ -229,8 +230,7 @@ class BagWriter:
         chunk = rec.chunk_record(self._c0, self._c1, data)
         start = self._pos
         indexes, offsets = rec.message_indexes(self._index, start + len(chunk))
-        self._file.write(chunk)
-        self._file.write(indexes)
+        self._file.write(chunk + indexes)  # one system call
         self._file.flush()
         self._crc = zlib.crc32(indexes, zlib.crc32(chunk, self._crc))
         self._pos = start + len(chunk) + len(indexes)
@@ -315,9 +315,10 @@ class BagWriter:
             self.counts[topic] += int(per[cid])
         records, starts = _message_records(cids, stamps, data, off)
         view = memoryview(records)
+        monotone = bool(np.all(stamps[1:] >= stamps[:-1]))
         i = 0
         while i < n:
-            k, full = self._run(stamps, starts, i)
+            k, full = (self._run_monotone if monotone else self._run)(stamps, starts, i)
             base = self._bio.tell()
             self._bio.write(view[starts[i]:starts[i + k]])
             self._index_run(cids[i:i + k], stamps[i:i + k], starts[i:i + k] + (base - starts[i]))
@@ -361,6 +362,29 @@ class BagWriter:
             if j == n:
                 return j - i, False
             w *= 4
+
+    def _run_monotone(self, stamps: NDArray[np.int64], starts: NDArray[np.int64], i: int
+                      ) -> tuple[int, bool]:
+        """:meth:`_run` for non-decreasing stamps, by bisection: the span of the chunk after
+        record j is then max(c1, stamps[j]) - min(c0, stamps[i]), non-decreasing in j, as the
+        size is, so each bound is crossed first at one index."""
+        n = stamps.size
+        base = self._bio.tell() - int(starts[i])
+        # First record after which the chunk exceeds the size bound.
+        first = int(np.searchsorted(starts, self._size - base, side='right')) - 1
+        if self._span:
+            lo = min(self._c0, int(stamps[i]))
+            if self._c1 - lo >= self._span:
+                j = i
+            else:
+                j = int(np.searchsorted(stamps, lo + self._span, side='left'))
+            # ... and holds at least span_min_size bytes.
+            j = max(i, j, int(np.searchsorted(starts, self._span_min - base, side='left')) - 1)
+            first = min(first, j)
+        first = max(first, i)
+        if first >= n:
+            return n - i, False
+        return first - i + 1, True
 
     def _index_run(self, cids: NDArray[np.uint16], stamps: NDArray[np.int64],
                    pos: NDArray[np.int64]) -> None:
