@@ -211,6 +211,19 @@ def test_write_records_gives_the_file_of_the_same_write_calls(tmp_path, ordered)
             (tmp_path / 'b' / 'bag' / name).read_bytes(), name
 
 
+def test_write_records_through_rosbags_writer_gives_its_file_too(tmp_path):
+    messages = _messages(300, seed=9)
+    _write(tmp_path / 'a' / 'bag', messages, fast=False)
+    (tmp_path / 'b').mkdir()
+    w = BagWriter(tmp_path / 'b' / 'bag', TOPICS, fast=False)
+    w.write_records([t for t, _, _ in messages], np.array([s for _, s, _ in messages]),
+                    b''.join(r for _, _, r in messages),
+                    np.cumsum([0] + [len(r) for _, _, r in messages]))
+    w.close()
+    assert (tmp_path / 'a' / 'bag' / 'bag.mcap').read_bytes() == \
+        (tmp_path / 'b' / 'bag' / 'bag.mcap').read_bytes()
+
+
 def test_interleaved_batches_give_the_file_of_per_message_encoding(tmp_path):
     rng = np.random.default_rng(4)
     (tmp_path / 'a').mkdir()
