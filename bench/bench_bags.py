@@ -16,7 +16,7 @@ correction, clock), stamped with the exchange time. Figures, all from one run of
 - ``chunk_close_us``: cost of one chunk close (index, CRC, flush, metadata.yaml rewrite).
 - ``verify_us_per_message``, ``read_raw_us_per_message``: reading the bag back.
 
-The brief's targets: recorder write cost well under 50 us per message.
+Target: a recorder write cost well under 50 us per message.
 
 Usage: python bench/bench_bags.py [--exchanges N]
 """

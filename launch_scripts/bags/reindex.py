@@ -294,8 +294,9 @@ def scan_mcap(path: Path) -> McapScan:
                     clen = struct.unpack_from('<I', partial, 28)[0]
                     if clen == 0:  # uncompressed: count what the partial records hold
                         lost = _complete_messages(partial[40:])
+                note = '; rebuilt from its chunk' if op == rec.OP_MESSAGE_INDEX else ''
                 scan.dropped.append(Dropped(pos, size - pos, f'truncated {name} record '
-                                            f'({size - pos} of {9 + length} bytes)', lost))
+                                            f'({size - pos} of {9 + length} bytes{note})', lost))
                 break
             body = f.read(length)
             if op == rec.OP_CHUNK:
