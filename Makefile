@@ -18,22 +18,28 @@ export PYTHONDONTWRITEBYTECODE := 1
 ifeq ($(ROS_DISTRO),jazzy)
 LOCKS := requirements.lock
 VENV_FLAGS := --system-site-packages
+INTERFACES :=
 else
 LOCKS := requirements.lock requirements-ros.lock
 VENV_FLAGS :=
+# tf2_msgs (the type of /tf and /tf_static) is not among the wheels: built from source into the
+# venv (a sourced ROS 2 Jazzy install brings its own).
+INTERFACES := $(VENV)/.stamp-tf2-msgs
 endif
+TF2_MSGS := launch_scripts/ros/interfaces/tf2_msgs
 
 SOURCES := $(shell find fsw_robot_sim fsw_process_model fsw_force_controller launch_scripts \
              config -type f \( -name '*.py' -o -name '*.yaml' -o -name '*.json' \) 2>/dev/null) \
            setup.py setup.cfg package.xml
 
-.PHONY: all venv install lint test test-only run bench clean help
+.PHONY: all venv install lint test test-only run bench urdf clean help
 
 help:
 	@echo 'make test   install (if needed), lint, pytest'
 	@echo 'make run    install (if needed), run the linear_weld scenario (SCENARIO=name to change)'
 	@echo 'make lint   flake8 (ament settings) + mypy --strict on the pure cores'
 	@echo 'make bench  benchmarks, JSON on stdout'
+	@echo 'make urdf   regenerate config/urdf/kr500_2mt_fsw.urdf from the robot description'
 
 $(PY):
 	@py=""
@@ -70,8 +76,46 @@ $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
 	rm -rf build *.egg-info
 	touch $@
 
+# The tf2_msgs interface package, built the ROS way (ament_cmake + rosidl generators from the
+# wheels) with plain cmake and installed into the venv: its Python module, type-support
+# libraries and ament index entry land where the wheels' own messages are, so nothing is needed
+# at run time.
+$(VENV)/.stamp-tf2-msgs: $(VENV)/.stamp-deps $(TF2_MSGS)/CMakeLists.txt $(TF2_MSGS)/package.xml \
+                         $(TF2_MSGS)/msg/TFMessage.msg
+	@for tool in cmake make; do
+	  if ! command -v $$tool >/dev/null 2>&1; then
+	    echo "building tf2_msgs needs $$tool, which is not installed (Debian/Ubuntu:" \
+	         '`apt-get install cmake make g++`), or source a ROS 2 Jazzy install' >&2
+	    exit 1
+	  fi
+	done
+	for cc in "$${CC:-cc}" "$${CXX:-c++}"; do
+	  if ! command -v "$$cc" >/dev/null 2>&1; then
+	    echo "building tf2_msgs needs a C and a C++ compiler; '$$cc' is not installed" \
+	         '(Debian/Ubuntu: `apt-get install gcc g++`), or source a ROS 2 Jazzy install' >&2
+	    exit 1
+	  fi
+	done
+	prefix=$$(cd $(VENV) && pwd)
+	build=$$prefix/build/tf2_msgs
+	rm -rf "$$build"
+	mkdir -p "$$build"
+	echo "building tf2_msgs into $(VENV) (cmake, ~10 s; log in $$build)"
+	export PATH="$$prefix/bin:$$PATH" AMENT_PREFIX_PATH="$$prefix"
+	if ! { cmake -S $(TF2_MSGS) -B "$$build" -DCMAKE_INSTALL_PREFIX="$$prefix" \
+	         -DCMAKE_PREFIX_PATH="$$prefix" -DPython3_EXECUTABLE="$$prefix/bin/python" \
+	         -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release \
+	       && cmake --build "$$build" -j 2 && cmake --install "$$build"; } \
+	     >"$$build/build.log" 2>&1; then
+	  tail -n 30 "$$build/build.log" >&2
+	  echo "tf2_msgs build failed; full log: $$build/build.log" >&2
+	  exit 1
+	fi
+	rm -rf "$$build"
+	touch $@
+
 venv: $(PY)
-install: $(VENV)/.stamp-pkg
+install: $(VENV)/.stamp-pkg $(INTERFACES)
 
 lint: install
 	$(PY) -m flake8 fsw_robot_sim fsw_process_model fsw_force_controller launch_scripts test \
@@ -88,6 +132,10 @@ run: install
 
 bench: install
 	@for b in bench/bench_*.py; do $(PY) $$b; done
+
+# The shipped URDF, regenerated from the default robot description (a test fails when stale).
+urdf: install
+	$(VENV)/bin/fsw-cell urdf -o config/urdf/kr500_2mt_fsw.urdf
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info .pytest_cache .mypy_cache
