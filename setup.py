@@ -43,6 +43,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # URDF of the default robot description (`make urdf` regenerates it).
+        ('share/' + package_name + '/urdf', ['config/urdf/kr500_2mt_fsw.urdf']),
     ] + _config_files(),
     package_data={'launch_scripts': ['*.pth'], 'fsw_robot_sim': ['generated/*.json']},
     install_requires=['setuptools'],

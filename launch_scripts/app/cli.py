@@ -13,6 +13,7 @@
     fsw-cell design [--period 0.004|0.012] [--params-file F] [--out-dir DIR]
     fsw-cell simplify [--domain workspace|identification|linear_weld|circular_weld] [--kt X]
                       [--kp Y] [--out DIR]
+    fsw-cell urdf [-p robot_plant.param:=value] [-o FILE]
 
 Errors the user can fix (a bad bag, an unknown scenario, a bad parameter) print one line naming
 what was wrong and exit with status 2.
@@ -94,6 +95,42 @@ def _cmd_simplify(args: argparse.Namespace) -> int:
     return int(simplify.simplify_main(args.rest) or 0)
 
 
+def robot_description_urdf(overrides: Sequence[str] = ()) -> str:
+    """URDF of the default robot description with ``robot_plant.param:=value`` overrides.
+
+    Raises
+    ------
+    ValueError
+        For an override that is not ``robot_plant.<description parameter>:=value`` or a value
+        out of range (naming it).
+    """
+    from fsw_robot_sim.description import config_path, NODE_NAME, RobotParams
+    from fsw_robot_sim.urdf import urdf_xml
+    from launch_scripts.common.paramspec import build, load_params_file, specs
+    from launch_scripts.graph.scenario import parse_override
+    names = specs(RobotParams)
+    values = {k: v for k, v in load_params_file(config_path(), NODE_NAME).items() if k in names}
+    for item in overrides:
+        node, name, value = parse_override(item)
+        if node != NODE_NAME or name not in names:
+            raise ValueError(f'override {item!r}: the URDF takes robot_plant.<name> with <name> '
+                             f'a robot description parameter: {", ".join(names)}')
+        values[name] = value
+    robot = build(RobotParams, values, where=f'{config_path().name} [{NODE_NAME}] + overrides')
+    return urdf_xml(robot)
+
+
+def _cmd_urdf(args: argparse.Namespace) -> int:
+    text = robot_description_urdf(args.param)
+    if args.output:
+        Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.output).write_text(text)
+        print(f'written: {args.output}', file=sys.stderr)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fsw-cell`` argument parser."""
     p = argparse.ArgumentParser(prog='fsw-cell', description='Robotic FSW cell simulator '
@@ -148,6 +185,12 @@ def build_parser() -> argparse.ArgumentParser:
                           help='interval-analysis simplification of the dynamics (options: '
                           '--domain, --kt, --kp, --n-sub, --no-further, --out; --help)')
     simp.set_defaults(func=_cmd_simplify, passthrough=True)
+
+    urdf = sub.add_parser('urdf', help='URDF of the robot description (stdout, or -o FILE)')
+    urdf.add_argument('-p', '--param', action='append', default=[],
+                      metavar='robot_plant.PARAM:=VALUE', help='description override')
+    urdf.add_argument('-o', '--output', default=None, help='file to write')
+    urdf.set_defaults(func=_cmd_urdf)
     return p
 
 
