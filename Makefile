@@ -137,6 +137,7 @@ bench: install
 # The shipped URDF, regenerated from the default robot description (a test fails when stale).
 urdf: install
 	$(VENV)/bin/fsw-cell urdf -o config/urdf/kr500_2mt_fsw.urdf
+	$(MAKE) --no-print-directory install
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info .pytest_cache .mypy_cache

@@ -200,4 +200,5 @@ def test_cli_refuses_bad_overrides_in_one_line(capsys, override, expected):
 
 def test_installed_urdf_is_the_shipped_one():
     installed = Path(sys.prefix) / 'share' / 'fsw_cell' / 'urdf' / 'kr500_2mt_fsw.urdf'
-    assert installed.read_text() == (REPO / 'config' / 'urdf' / 'kr500_2mt_fsw.urdf').read_text()
+    shipped = (REPO / 'config' / 'urdf' / 'kr500_2mt_fsw.urdf').read_text()
+    assert installed.read_text() == shipped, f'{installed} is stale: run `make install`'
