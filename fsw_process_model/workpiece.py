@@ -154,6 +154,19 @@ def contact_surface_height(params: ProcessParams, x: float,
     return surface_height(params, x, y)
 
 
+def X_WP(params: ProcessParams) -> Array:
+    """Pose of the workpiece frame P in world (4×4).
+
+    P sits at the centre of the plate footprint on the nominal top surface (z = ``plate_top_z``),
+    axes parallel to world's (the plate is axis-aligned in world): +z up, out of the plate.
+    """
+    X = np.eye(4)
+    X[0, 3] = 0.5 * (params.plate_x_range[0] + params.plate_x_range[1])
+    X[1, 3] = 0.5 * (params.plate_y_range[0] + params.plate_y_range[1])
+    X[2, 3] = params.plate_top_z
+    return X
+
+
 def on_plate(params: ProcessParams, x: float, y: float) -> bool:
     """Whether world xy lies over the plate footprint."""
     x0, x1 = params.plate_x_range

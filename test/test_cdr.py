@@ -97,10 +97,97 @@ def _case(msgtype: str, rng: random.Random):
     if msgtype == 'std_msgs/msg/Bool':
         b = rng.random() < 0.5
         return T[msgtype](data=b), cdr.boolean(b)
+    if msgtype == 'tf2_msgs/msg/TFMessage':
+        return _tf_case(rng)
+    if msgtype == 'visualization_msgs/msg/MarkerArray':
+        return _marker_array_case(rng)
     if msgtype == 'std_msgs/msg/String':
         s = ''.join(rng.choice('abc {}":,.-0123456789_') for _ in range(rng.randrange(0, 40)))
         return T[msgtype](data=s), cdr.string(s)
     raise AssertionError(f'no case for {msgtype}')
+
+
+def _text(rng: random.Random, n: int = 12) -> str:
+    return ''.join(rng.choice('abc_xyz/ {}ü0123') for _ in range(rng.randrange(0, n)))
+
+
+def _tf_case(rng: random.Random):
+    n = rng.choice([0, 1, 4, 7])
+    items = []
+    for _ in range(n):
+        ns = rng.choice(STAMPS)
+        items.append((ns, rng.choice(FRAMES), rng.choice(FRAMES), _values(rng, 7)))
+    msg = T['tf2_msgs/msg/TFMessage'](transforms=[T['geometry_msgs/msg/TransformStamped'](
+        header=_header(ns, parent), child_frame_id=child,
+        transform=T['geometry_msgs/msg/Transform'](
+            translation=_vec3(v[:3]),
+            rotation=T['geometry_msgs/msg/Quaternion'](x=v[3], y=v[4], z=v[5], w=v[6])))
+        for ns, parent, child, v in items])
+    if items and len({ns for ns, *_ in items}) == 1 and rng.random() < 0.5:
+        # One stamp for all: the fixed-frames serialiser of the TF publisher.
+        packer = cdr.TfMessage([(p, c) for _, p, c, _ in items])
+        return msg, packer.pack(items[0][0], [x for *_, v in items for x in v])
+    return msg, cdr.tf_message(items)
+
+
+F32 = [0.0, -0.0, 1.0, 0.5, -2.25, 1e-3, 3.4e38, math.nan, math.inf, -math.inf, 0.1]
+
+
+def _f32(rng: random.Random, n: int) -> list[float]:
+    return [rng.choice(F32) if rng.random() < 0.5 else rng.uniform(-1e3, 1e3) for _ in range(n)]
+
+
+def _marker_case(rng: random.Random):
+    n_pts = rng.choice([0, 1, 2, 5, 33])
+    n_col = rng.choice([0, n_pts])
+    n_uv = rng.choice([0, 1, 3])
+    kw = dict(frame_id=rng.choice(FRAMES), stamp_ns=rng.choice(STAMPS), ns=_text(rng),
+              id=rng.randrange(-2**31, 2**31), type=rng.randrange(0, 13),
+              action=rng.choice([0, 2, 3]), pose=_values(rng, 7), scale=_values(rng, 3),
+              color=_f32(rng, 4), lifetime_ns=rng.choice([0, 1, 999_999_999, 5_000_000_000]),
+              frame_locked=rng.random() < 0.5, points=np.array(_values(rng, 3 * n_pts)).reshape(
+                  n_pts, 3), colors=np.array(_f32(rng, 4 * n_col)).reshape(n_col, 4),
+              texture_resource=_text(rng), texture_stamp_ns=rng.choice(STAMPS),
+              texture_frame_id=rng.choice(FRAMES), texture_format=_text(rng, 5),
+              texture_data=rng.randbytes(rng.choice([0, 1, 7])),
+              uv_coordinates=[tuple(_f32(rng, 2)) for _ in range(n_uv)], text=_text(rng, 30),
+              mesh_resource=_text(rng), mesh_file_name=_text(rng),
+              mesh_file_data=rng.randbytes(rng.choice([0, 3])),
+              mesh_use_embedded_materials=rng.random() < 0.5)
+    if rng.random() < 0.3:
+        kw['points'] = [tuple(p) for p in kw['points']]  # sequences serialise the same
+    m = cdr.Marker(**kw)
+    point = T['geometry_msgs/msg/Point']
+    color = T['std_msgs/msg/ColorRGBA']
+    sec, nsec = divmod(m.lifetime_ns, 1_000_000_000)
+    msg = T['visualization_msgs/msg/Marker'](
+        header=_header(m.stamp_ns, m.frame_id), ns=m.ns, id=m.id, type=m.type, action=m.action,
+        pose=T['geometry_msgs/msg/Pose'](
+            position=point(x=m.pose[0], y=m.pose[1], z=m.pose[2]),
+            orientation=T['geometry_msgs/msg/Quaternion'](x=m.pose[3], y=m.pose[4], z=m.pose[5],
+                                                          w=m.pose[6])),
+        scale=_vec3(m.scale), color=color(r=m.color[0], g=m.color[1], b=m.color[2],
+                                          a=m.color[3]),
+        lifetime=T['builtin_interfaces/msg/Duration'](sec=sec, nanosec=nsec),
+        frame_locked=m.frame_locked, points=[point(x=p[0], y=p[1], z=p[2]) for p in m.points],
+        colors=[color(r=c[0], g=c[1], b=c[2], a=c[3]) for c in m.colors],
+        texture_resource=m.texture_resource,
+        texture=T['sensor_msgs/msg/CompressedImage'](
+            header=_header(m.texture_stamp_ns, m.texture_frame_id), format=m.texture_format,
+            data=np.frombuffer(m.texture_data, dtype=np.uint8)),
+        uv_coordinates=[T['visualization_msgs/msg/UVCoordinate'](u=u, v=v)
+                        for u, v in m.uv_coordinates],
+        text=m.text, mesh_resource=m.mesh_resource,
+        mesh_file=T['visualization_msgs/msg/MeshFile'](
+            filename=m.mesh_file_name, data=np.frombuffer(m.mesh_file_data, dtype=np.uint8)),
+        mesh_use_embedded_materials=m.mesh_use_embedded_materials)
+    return msg, m
+
+
+def _marker_array_case(rng: random.Random):
+    pairs = [_marker_case(rng) for _ in range(rng.choice([0, 1, 2, 5]))]
+    msg = T['visualization_msgs/msg/MarkerArray'](markers=[m for m, _ in pairs])
+    return msg, cdr.marker_array([m for _, m in pairs])
 
 
 @pytest.mark.parametrize('msgtype', sorted({t for t, _ in TOPICS.values()}))
@@ -136,6 +223,8 @@ def test_the_bytes_the_nodes_publish_decode_in_rclpy_to_the_values_given():
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState, Temperature
     from std_msgs.msg import Float64, Float64MultiArray, String
+    from tf2_msgs.msg import TFMessage
+    from visualization_msgs.msg import MarkerArray
 
     ns = 68_004_000_123
     names = ('a1', 'a2', 'a3', 'a4', 'a5', 'a6')
@@ -165,3 +254,21 @@ def test_the_bytes_the_nodes_publish_decode_in_rclpy_to_the_values_given():
     assert list(deserialize_message(cdr.float64_multi_array(jac), Float64MultiArray).data) == jac
     text = '{"mode": "force", "fault": null}'
     assert deserialize_message(cdr.string(text), String).data == text
+    tf = deserialize_message(cdr.TfMessage([('world', 'base_link'), ('link6', 'flange')]).pack(
+        ns, [0.1, 0.2, 0.3, 0.0, 0.0, 0.6, 0.8, 0.0, 0.0, 0.29, 0.0, 0.0, 0.0, 1.0]), TFMessage)
+    assert [(t.header.frame_id, t.child_frame_id) for t in tf.transforms] == [
+        ('world', 'base_link'), ('link6', 'flange')]
+    assert tf.transforms[0].header.stamp.nanosec == 4_000_123
+    assert tf.transforms[0].transform.rotation.z == 0.6
+    assert tf.transforms[1].transform.translation.z == 0.29
+    markers = [cdr.Marker(frame_id='world', stamp_ns=ns, ns='path', id=3, type=cdr.LINE_STRIP,
+                          scale=(0.004, 0.0, 0.0), color=(0.0, 0.5, 1.0, 1.0),
+                          points=np.array([[1.8, -0.15, 0.79], [1.8, -0.14, 0.7941]])),
+               cdr.Marker(frame_id='tool', ns='depth', id=1, type=cdr.TEXT_VIEW_FACING,
+                          text='plunge 5.90 mm', frame_locked=True, lifetime_ns=1_500_000_000)]
+    arr = deserialize_message(cdr.marker_array(markers), MarkerArray)
+    assert [m.ns for m in arr.markers] == ['path', 'depth']
+    assert arr.markers[0].type == 4 and arr.markers[0].points[1].z == 0.7941
+    assert arr.markers[0].color.b == 1.0 and arr.markers[0].scale.x == 0.004
+    assert arr.markers[1].text == 'plunge 5.90 mm' and arr.markers[1].frame_locked
+    assert (arr.markers[1].lifetime.sec, arr.markers[1].lifetime.nanosec) == (1, 500_000_000)

@@ -40,6 +40,12 @@ TOPICS: dict[str, tuple[str, str]] = {
     '/fsw/force_reference': ('std_msgs/msg/Float64', 'event'),
     '/rsi/correction': ('geometry_msgs/msg/Vector3Stamped', 'sensor'),
     '/force_controller/state': ('std_msgs/msg/String', 'sensor'),
+    # Visualisation: the URDF once (reliable, transient local), the static TF tree once (all
+    # static transforms in one message: depth 1), the link-side TF tree and the cell markers.
+    '/robot_description': ('std_msgs/msg/String', 'event'),
+    '/tf_static': ('tf2_msgs/msg/TFMessage', 'event'),
+    '/tf': ('tf2_msgs/msg/TFMessage', 'sensor'),
+    '/cell/markers': ('visualization_msgs/msg/MarkerArray', 'sensor'),
 }
 
 # Types whose CDR payload starts with a std_msgs/Header or a builtin Time (sec, nanosec).

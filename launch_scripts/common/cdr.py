@@ -1,4 +1,4 @@
-"""CDR bytes of the fixed message types of DESIGN.md §3, without building message objects.
+"""CDR bytes of the message types of the fsw_cell topics, without building message objects.
 
 The direct runner writes ~17 messages per 4 ms exchange; building rosbags message objects and
 serialising them with ``TYPESTORE.serialize_cdr`` costs ~20 µs a message, this module ~1 µs.
@@ -14,13 +14,19 @@ once per combination of the variable lengths (frame id, sequence lengths) and ca
 :class:`Stamped` and :class:`JointStates` objects keep their constant fields, for a caller that
 writes the same topic every exchange.
 
+``tf2_msgs/TFMessage`` (:class:`TfMessage`, :func:`tf_message`) follows the same scheme;
+``visualization_msgs/MarkerArray`` (:func:`marker_array`), whose markers vary in kind and
+length, is written field by field into one buffer (:class:`Marker` holds every field).
+
 This module does not import rclpy.
 """
 
 from __future__ import annotations
 
 import struct
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
+
+import numpy as np
 
 ENCAPSULATION = b'\x00\x01\x00\x00'
 _NS = 1_000_000_000
@@ -218,3 +224,194 @@ def string(value: str) -> bytes:
     """``std_msgs/String`` (UTF-8)."""
     b = value.encode()
     return b''.join((ENCAPSULATION, _U32.pack(len(b) + 1), b, b'\x00'))
+
+
+class TfMessage:
+    """Serialiser of ``tf2_msgs/TFMessage`` with fixed (parent, child) frame pairs.
+
+    Every transform carries the same stamp (what a publisher of one tree snapshot writes); for
+    a stamp per transform use :func:`tf_message`.
+    """
+
+    def __init__(self, pairs: Sequence[tuple[str, str]]) -> None:
+        self.pairs = tuple((str(p), str(c)) for p, c in pairs)
+        self._pack = _tf_layout(self.pairs)
+        self._const = [(len(p.encode()) + 1, p.encode(), len(c.encode()) + 1, c.encode())
+                       for p, c in self.pairs]
+
+    def pack(self, ns: int, values: Any) -> bytes:
+        """CDR bytes stamped ``ns`` of ``7 n`` values ``[tx, ty, tz, qx, qy, qz, qw] * n``."""
+        v = _floats(values)
+        if len(v) != 7 * len(self.pairs):
+            raise ValueError(f'values has {len(v)} elements, expected {7 * len(self.pairs)} '
+                             f'(7 per transform, {len(self.pairs)} transforms)')
+        sec, nsec = divmod(int(ns), _NS)
+        args: list[Any] = [ENCAPSULATION, len(self.pairs)]
+        for k, const in enumerate(self._const):
+            args += (sec, nsec, *const, *v[7 * k:7 * k + 7])
+        return self._pack(*args)
+
+
+_TF_LAYOUTS: dict[tuple[tuple[str, str], ...], Callable[..., bytes]] = {}
+
+
+def _tf_layout(pairs: tuple[tuple[str, str], ...]) -> Callable[..., bytes]:
+    pack = _TF_LAYOUTS.get(pairs)
+    if pack is None:
+        lay = _Layout().prim('I')
+        for parent, child in pairs:
+            # TransformStamped: header, child_frame_id, translation (3 d), rotation (4 d).
+            lay.header(parent.encode()).string(len(child.encode())).prim('d', 7)
+        pack = _TF_LAYOUTS[pairs] = lay.build().pack
+    return pack
+
+
+def tf_message(transforms: Sequence[tuple[int, str, str, Sequence[float]]]) -> bytes:
+    """``tf2_msgs/TFMessage`` of ``(stamp_ns, parent, child, [tx, ty, tz, qx, qy, qz, qw])``."""
+    pairs = tuple((str(p), str(c)) for _, p, c, _ in transforms)
+    args: list[Any] = [ENCAPSULATION, len(pairs)]
+    for ns, parent, child, values in transforms:
+        v = _floats(values)
+        if len(v) != 7:
+            raise ValueError(f'transform {parent} -> {child} has {len(v)} values, expected 7 '
+                             '(tx, ty, tz, qx, qy, qz, qw)')
+        sec, nsec = divmod(int(ns), _NS)
+        p, c = parent.encode(), child.encode()
+        args += (sec, nsec, len(p) + 1, p, len(c) + 1, c, *v)
+    return _tf_layout(pairs)(*args)
+
+
+class Marker(NamedTuple):
+    """One ``visualization_msgs/Marker`` (Jazzy), every field; arrays as numpy or sequences.
+
+    ``pose`` is ``[x, y, z, qx, qy, qz, qw]``, ``scale`` 3, ``color`` RGBA (float32 on the wire),
+    ``points`` (n, 3) [m], ``colors`` (n, 4), ``uv_coordinates`` (n, 2); the texture is a
+    ``sensor_msgs/CompressedImage`` (stamp, frame, format, data), the mesh file a
+    ``visualization_msgs/MeshFile`` (filename, data).
+    """
+
+    frame_id: str = ''
+    stamp_ns: int = 0
+    ns: str = ''
+    id: int = 0
+    type: int = 0
+    action: int = 0
+    pose: Sequence[float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+    scale: Sequence[float] = (1.0, 1.0, 1.0)
+    color: Sequence[float] = (1.0, 1.0, 1.0, 1.0)
+    lifetime_ns: int = 0
+    frame_locked: bool = False
+    points: Any = ()
+    colors: Any = ()
+    texture_resource: str = ''
+    texture_stamp_ns: int = 0
+    texture_frame_id: str = ''
+    texture_format: str = ''
+    texture_data: bytes = b''
+    uv_coordinates: Any = ()
+    text: str = ''
+    mesh_resource: str = ''
+    mesh_file_name: str = ''
+    mesh_file_data: bytes = b''
+    mesh_use_embedded_materials: bool = False
+
+
+# visualization_msgs/Marker type and action constants.
+ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST, CUBE_LIST, SPHERE_LIST, POINTS = range(9)
+TEXT_VIEW_FACING, MESH_RESOURCE, TRIANGLE_LIST, ARROW_STRIP = 9, 10, 11, 12
+ADD, DELETE, DELETEALL = 0, 2, 3
+
+_ZEROS = tuple(bytes(n) for n in range(8))
+_I3 = struct.Struct('<3i')
+_II = struct.Struct('<iI')
+_D10 = struct.Struct('<10d')
+_F4 = struct.Struct('<4f')
+
+
+class _Writer:
+    """Appends CDR fields to a buffer with the XCDR1 alignment (from the header's end)."""
+
+    __slots__ = ('buf',)
+
+    def __init__(self) -> None:
+        self.buf = bytearray(ENCAPSULATION)
+
+    def align(self, size: int) -> None:
+        pad = -(len(self.buf) - 4) % size
+        if pad:
+            self.buf += _ZEROS[pad]
+
+    def u32(self, value: int) -> None:
+        self.align(4)
+        self.buf += _U32.pack(value)
+
+    def string(self, value: str) -> None:
+        b = value.encode()
+        self.u32(len(b) + 1)
+        self.buf += b
+        self.buf += b'\x00'
+
+    def octets(self, data: bytes) -> None:
+        """A ``uint8[]``: count, then the bytes (no alignment)."""
+        self.u32(len(data))
+        self.buf += data
+
+    def header(self, ns: int, frame: str) -> None:
+        self.align(4)
+        self.buf += _II.pack(*divmod(int(ns), _NS))
+        self.string(frame)
+
+    def float64_rows(self, rows: Any, width: int) -> None:
+        """A sequence of messages of ``width`` float64 fields (Point: 3)."""
+        arr = np.ascontiguousarray(rows, dtype='<f8').reshape(-1)
+        n = arr.size // width
+        if arr.size != n * width:
+            raise ValueError(f'points must have {width} values per row, got {arr.size} values')
+        self.u32(n)
+        if n:
+            self.align(8)
+            self.buf += arr.tobytes()
+
+    def float32_rows(self, rows: Any, width: int) -> None:
+        """A sequence of messages of ``width`` float32 fields (ColorRGBA: 4, UVCoordinate: 2)."""
+        flat = _floats(np.asarray(rows, dtype=np.float64).reshape(-1)) if len(rows) else []
+        n = len(flat) // width
+        if len(flat) != n * width:
+            raise ValueError(f'rows must have {width} values each, got {len(flat)} values')
+        self.u32(n)
+        if n:
+            self.align(4)
+            self.buf += struct.pack(f'<{len(flat)}f', *flat)
+
+
+def _marker(w: _Writer, m: Marker) -> None:
+    w.header(m.stamp_ns, m.frame_id)
+    w.string(m.ns)
+    w.align(4)
+    w.buf += _I3.pack(int(m.id), int(m.type), int(m.action))
+    w.align(8)
+    w.buf += _D10.pack(*_floats(m.pose)[:7], *_floats(m.scale)[:3])
+    w.buf += _F4.pack(*_floats(m.color)[:4])  # offset already 4-aligned after the doubles
+    w.buf += _II.pack(*divmod(int(m.lifetime_ns), _NS))
+    w.buf += b'\x01' if m.frame_locked else b'\x00'
+    w.float64_rows(m.points, 3)
+    w.float32_rows(m.colors, 4)
+    w.string(m.texture_resource)
+    w.header(m.texture_stamp_ns, m.texture_frame_id)
+    w.string(m.texture_format)
+    w.octets(bytes(m.texture_data))
+    w.float32_rows(m.uv_coordinates, 2)
+    w.string(m.text)
+    w.string(m.mesh_resource)
+    w.string(m.mesh_file_name)
+    w.octets(bytes(m.mesh_file_data))
+    w.buf += b'\x01' if m.mesh_use_embedded_materials else b'\x00'
+
+
+def marker_array(markers: Sequence[Marker]) -> bytes:
+    """``visualization_msgs/MarkerArray`` of ``markers``."""
+    w = _Writer()
+    w.u32(len(markers))
+    for m in markers:
+        _marker(w, m)
+    return bytes(w.buf)
