@@ -35,8 +35,8 @@ def _chain(tree, q):
     """world → tool: world→base_link (static), the 7 dynamic ones, flange→ft_sensor→tool."""
     static = {(p, c): v for p, c, v in tft.static_transforms(tree)}
     dyn = np.array(tft.dynamic_transforms(tree, q)).reshape(7, 7)
-    rows = [static['world', 'base_link']] + list(dyn) + [static['flange', 'ft_sensor'],
-                                                          static['ft_sensor', 'tool']]
+    rows = [static['world', 'base_link'], *dyn, static['flange', 'ft_sensor'],
+            static['ft_sensor', 'tool']]
     return tft.compose(rows)
 
 
