@@ -33,10 +33,11 @@ SOURCES := $(shell find fsw_robot_sim fsw_process_model fsw_force_controller lau
              2>/dev/null) \
            setup.py setup.cfg package.xml
 
-.PHONY: all venv install lint test test-only run bench urdf clean help
+.PHONY: all venv install lint test test-only ts-readers run bench urdf clean help
 
 help:
 	@echo 'make test   install (if needed), lint, pytest'
+	@echo 'make ts-readers  npm ci of the Foxglove TypeScript readers the tests decode bags with'
 	@echo 'make run    install (if needed), run the linear_weld scenario (SCENARIO=name to change)'
 	@echo 'make lint   flake8 (ament settings) + mypy --strict on the pure cores'
 	@echo 'make bench  benchmarks, JSON on stdout'
@@ -118,6 +119,28 @@ $(VENV)/.stamp-tf2-msgs: $(VENV)/.stamp-deps $(TF2_MSGS)/CMakeLists.txt $(TF2_MS
 venv: $(PY)
 install: $(VENV)/.stamp-pkg $(INTERFACES)
 
+# Foxglove's TypeScript readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by the
+# committed lock file, installed into test/ts_readers/node_modules (git-ignored) for the test
+# that decodes the visualisation topics with them. Needs Node.js >= 18 and npm.
+TS_READERS := test/ts_readers
+$(TS_READERS)/node_modules/.stamp: $(TS_READERS)/package.json $(TS_READERS)/package-lock.json
+	@for tool in node npm; do
+	  if ! command -v $$tool >/dev/null 2>&1; then
+	    echo "the Foxglove reader test needs $$tool (Node.js >= 18; Debian/Ubuntu:" \
+	         '`apt-get install nodejs npm`)' >&2
+	    exit 1
+	  fi
+	done
+	major=$$(node --version | sed 's/^v\([0-9]*\).*/\1/')
+	if [ "$$major" -lt 18 ]; then
+	  echo "the Foxglove reader test needs Node.js >= 18, found $$(node --version)" >&2
+	  exit 1
+	fi
+	cd $(TS_READERS) && npm ci --no-audit --no-fund --ignore-scripts --loglevel=error
+	touch node_modules/.stamp
+
+ts-readers: $(TS_READERS)/node_modules/.stamp
+
 lint: install
 	$(PY) -m flake8 fsw_robot_sim fsw_process_model fsw_force_controller launch_scripts test \
 	  bench setup.py
@@ -126,7 +149,7 @@ lint: install
 test-only:
 	$(PY) -m pytest -q
 
-test: install lint test-only
+test: install lint ts-readers test-only
 
 run: install
 	$(VENV)/bin/fsw-cell run $(SCENARIO)
@@ -140,4 +163,4 @@ urdf: install
 	$(MAKE) --no-print-directory install
 
 clean:
-	rm -rf $(VENV) build install log *.egg-info .pytest_cache .mypy_cache
+	rm -rf $(VENV) build install log *.egg-info .pytest_cache .mypy_cache $(TS_READERS)/node_modules
