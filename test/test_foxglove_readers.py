@@ -47,8 +47,8 @@ def _write_bag(path: Path) -> None:
     tf = cdr.TfMessage(tft.DYNAMIC_FRAMES)
     w = BagWriter(path, {t: TOPICS[t] for t in NEW_TOPICS + PLOTTED})
     w.write('/robot_description', 0, cdr.string(urdf_xml(robot)))
-    w.write('/tf_static', 0, cdr.tf_message([(0, p, c, v)
-                                              for p, c, v in tft.static_transforms(tree)]))
+    static = [(0, p, c, v) for p, c, v in tft.static_transforms(tree)]
+    w.write('/tf_static', 0, cdr.tf_message(static))
     path_state = mk.path_init()
     for k in range(5):
         ns = 30_000_000_000 + 20_000_000 * k
