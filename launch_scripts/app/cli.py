@@ -13,7 +13,7 @@
     fsw-cell design [--period 0.004|0.012] [--params-file F] [--out-dir DIR]
     fsw-cell simplify [--domain workspace|identification|linear_weld|circular_weld] [--kt X]
                       [--kp Y] [--out DIR]
-    fsw-cell urdf [-p robot_plant.param:=value] [-o FILE]
+    fsw-cell urdf [-p robot_plant.param:=value] [-o FILE] [--png FILE]
 
 Errors the user can fix (a bad bag, an unknown scenario, a bad parameter) print one line naming
 what was wrong and exit with status 2.
@@ -122,6 +122,19 @@ def robot_description_urdf(overrides: Sequence[str] = ()) -> str:
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
     text = robot_description_urdf(args.param)
+    if args.png:
+        from fsw_process_model.params import ProcessParams
+        from fsw_robot_sim.description import WELD_POSTURE_Q
+        from launch_scripts.app.cell_view import render_png
+        proc = ProcessParams()
+        Path(args.png).parent.mkdir(parents=True, exist_ok=True)
+        render_png(args.png, text, WELD_POSTURE_Q,
+                   plate=(proc.plate_x_range, proc.plate_y_range, proc.plate_top_z,
+                          proc.plate_thickness),
+                   title='KR500-2MT with F/T sensor and FSW spindle, weld posture (URDF)')
+        print(f'written: {args.png}', file=sys.stderr)
+        if not args.output:
+            return 0
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)
         Path(args.output).write_text(text)
@@ -190,6 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
     urdf.add_argument('-p', '--param', action='append', default=[],
                       metavar='robot_plant.PARAM:=VALUE', help='description override')
     urdf.add_argument('-o', '--output', default=None, help='file to write')
+    urdf.add_argument('--png', default=None, metavar='FILE',
+                      help='also (or only) draw the robot in the weld posture into a PNG')
     urdf.set_defaults(func=_cmd_urdf)
     return p
 

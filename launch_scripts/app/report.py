@@ -33,7 +33,7 @@ from launch_scripts.bags.reader import read_decoded
 Array = NDArray[np.float64]
 TOPICS = ('/fsw/wrench', '/ft_sensor/wrench', '/fsw/force_reference', '/fsw/plunge_depth',
           '/rsi/correction', '/tcp_pose', '/tcp_pose_programmed', '/joint_states', '/fsw/phase',
-          '/fsw/force_control_enable')
+          '/fsw/force_control_enable', '/robot_description')
 
 
 def _stamp(msg: Any) -> float:
@@ -61,6 +61,12 @@ def load_run(bag: Path) -> dict[str, Any]:
     run['programmed'] = series('/tcp_pose_programmed', lambda m: [
         m.pose.position.x, m.pose.position.y, m.pose.position.z])
     run['torque'] = series('/joint_states', lambda m: list(m.effort))
+    run['joints'] = series('/joint_states', lambda m: list(m.position))
+    described = msgs.get('/robot_description', [])
+    run['urdf'] = described[-1][1].data if described else None
+    # The run's resolved parameters (written beside the bag by the runner), for the cell view.
+    params = Path(bag).parent / 'parameters.yaml'
+    run['params_file'] = params if params.is_file() else None
     run['enable'] = series('/fsw/force_control_enable', lambda m: float(m.data), stamped=False)
     run['phases'] = [(ts * 1e-9, m.data) for ts, m in msgs.get('/fsw/phase', [])]
     return run
@@ -165,14 +171,78 @@ def path_deviation(run: dict[str, Any], t0: float, t1: float) -> tuple[Array, Ar
     return lateral, diff[:, 2]
 
 
+def cell_inputs(run: dict[str, Any]) -> dict[str, Any]:
+    """What the report's cell view draws: URDF text, joint values ``q`` in the middle of the
+    weld (the description's weld posture when the bag has no ``/joint_states``), base pose,
+    plate box, programmed path and actual tool path over the weld, and a title.
+
+    The robot description and the plate come from the run's ``parameters.yaml`` (beside the
+    bag) when there is one, else from the defaults; the URDF from ``/robot_description`` when
+    the bag has it, else generated from that description.
+    """
+    from fsw_process_model.params import ProcessParams
+    from fsw_robot_sim.description import (load_robot_params, NODE_NAME, RobotParams,
+                                           WELD_POSTURE_Q, X_WB)
+    from fsw_robot_sim.urdf import urdf_xml
+    from launch_scripts.common.paramspec import build, load_params_file, specs
+
+    file: Path | None = run.get('params_file')
+
+    def params_of(cls: type, node: str) -> Any:
+        assert file is not None
+        names = specs(cls)
+        values = {k: v for k, v in load_params_file(file, node).items() if k in names}
+        return build(cls, values, where=f'{file} [{node}]')
+
+    robot = params_of(RobotParams, NODE_NAME) if file else load_robot_params()
+    proc = params_of(ProcessParams, 'fsw_process') if file else ProcessParams()
+    tj, qj = run['joints']
+    w0, w1 = _window(run, 'weld')
+    tp, p = run['pose']
+    tq, q = run['programmed']
+    if not np.isfinite(w0) and tq.size:
+        w0, w1 = float(tq[0]), float(tq[-1])
+    if qj.size:
+        t_mid = 0.5 * (w0 + min(w1, float(tj[-1]))) if np.isfinite(w0) else float(tj[-1])
+        q_draw = np.array(qj[int(np.clip(np.searchsorted(tj, t_mid), 0, tj.size - 1))])
+        title = 'cell at mid-weld'
+    else:
+        q_draw = np.array(WELD_POSTURE_Q)
+        title = 'cell (no /joint_states in the bag: robot in the weld posture)'
+    in_weld = (tp >= w0) & (tp < w1) if tp.size else np.zeros(0, dtype=bool)
+    seam = q[(tq >= w0) & (tq < w1)] if tq.size else np.zeros((0, 3))
+    return {'urdf': run.get('urdf') or urdf_xml(robot), 'q': q_draw, 'X_WB': X_WB(robot),
+            'plate': (proc.plate_x_range, proc.plate_y_range, proc.plate_top_z,
+                      proc.plate_thickness),
+            'seam_W': seam, 'path_W': p[in_weld] if in_weld.any() else np.zeros((0, 3)),
+            'title': title}
+
+
+def _cell_panel(ax: Any, run: dict[str, Any]) -> None:
+    """3D view of the cell (:func:`cell_inputs`, drawn by ``cell_view.draw_cell``)."""
+    from launch_scripts.app.cell_view import draw_cell, parse_urdf
+    c = cell_inputs(run)
+    draw_cell(ax, parse_urdf(c['urdf']), c['q'], X_WB=c['X_WB'], plate=c['plate'],
+              seam_W=c['seam_W'], path_W=c['path_W'][::10])
+    ax.set_title(c['title'], fontsize=9)
+    if len(c['seam_W']) >= 2 or len(c['path_W']) >= 20:
+        ax.legend(loc='upper left', fontsize=7)
+
+
 def plot_report(run: dict[str, Any], summary: dict[str, Any], path: Path, title: str = '') -> None:
     """Five panels: axial force vs reference, plunge depth, RSI correction, path deviation,
-    joint torques."""
+    joint torques; beside them a 3D view of the cell (robot, plate, seam, tool path)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(5, 1, figsize=(10, 13), sharex=True)
+    fig = plt.figure(figsize=(16, 13))
+    grid = fig.add_gridspec(5, 2, width_ratios=(1.7, 1.0))
+    ax = [fig.add_subplot(grid[0, 0])]
+    ax += [fig.add_subplot(grid[k, 0], sharex=ax[0]) for k in range(1, 5)]
+    for a in ax[:-1]:
+        a.tick_params(labelbottom=False)
+    _cell_panel(fig.add_subplot(grid[:, 1], projection='3d'), run)
     tf, f = run['force']
     ax[0].plot(tf, f * 1e-3, lw=0.6, label='axial force (process)')
     tm, fm = run['force_measured']
