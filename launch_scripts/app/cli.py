@@ -14,6 +14,7 @@
     fsw-cell simplify [--domain workspace|identification|linear_weld|circular_weld] [--kt X]
                       [--kp Y] [--out DIR]
     fsw-cell urdf [-p robot_plant.param:=value] [-o FILE] [--png FILE]
+    fsw-cell layout [-o FILE]
 
 Errors the user can fix (a bad bag, an unknown scenario, a bad parameter) print one line naming
 what was wrong and exit with status 2.
@@ -144,6 +145,16 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_layout(args: argparse.Namespace) -> int:
+    from launch_scripts.app.foxglove_layout import layout_json
+    if args.output:
+        Path(args.output).write_text(layout_json())
+        print(f'written: {args.output}', file=sys.stderr)
+    else:
+        sys.stdout.write(layout_json())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fsw-cell`` argument parser."""
     p = argparse.ArgumentParser(prog='fsw-cell', description='Robotic FSW cell simulator '
@@ -206,6 +217,11 @@ def build_parser() -> argparse.ArgumentParser:
     urdf.add_argument('--png', default=None, metavar='FILE',
                       help='also (or only) draw the robot in the weld posture into a PNG')
     urdf.set_defaults(func=_cmd_urdf)
+
+    lay = sub.add_parser('layout', help='Foxglove/Lichtblick layout of a weld bag (stdout, or '
+                         '-o FILE)')
+    lay.add_argument('-o', '--output', default=None, help='file to write')
+    lay.set_defaults(func=_cmd_layout)
     return p
 
 
