@@ -161,3 +161,25 @@ def test_the_type_check_of_the_user_script_can_fail(tmp_path):
     assert out.returncode == 0, out.stderr
     assert any("'number' is not assignable to type 'string'" in d
                for d in json.loads(out.stdout)['diagnostics'])
+
+
+def test_rviz_config_shows_the_same_topics_frames_and_marker_namespaces():
+    import yaml
+
+    from fsw_process_model.markers import IDS
+    cfg = yaml.safe_load((REPO / 'docs' / 'fsw_cell.rviz').read_text())
+    manager = cfg['Visualization Manager']
+    assert manager['Global Options']['Fixed Frame'] == 'world'
+    displays = {d['Class']: d for d in manager['Displays']}
+    robot = displays['rviz_default_plugins/RobotModel']
+    assert robot['Description Source'] == 'Topic'
+    assert robot['Description Topic']['Value'] == '/robot_description'
+    # What the publisher offers (catalogue kind 'event': reliable, transient local).
+    assert TOPICS['/robot_description'][1] == 'event'
+    assert robot['Description Topic']['Durability Policy'] == 'Transient Local'
+    markers = displays['rviz_default_plugins/MarkerArray']
+    assert markers['Topic']['Value'] == '/cell/markers'
+    assert set(markers['Namespaces']) == set(IDS)
+    frames = {f for pair in tft.STATIC_FRAMES + tft.DYNAMIC_FRAMES for f in pair}
+    shown = set(displays['rviz_default_plugins/TF']['Frames']) - {'All Enabled'}
+    assert shown <= frames
