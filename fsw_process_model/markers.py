@@ -105,10 +105,12 @@ def path_step(params: MarkerParams, path: ToolPath, p_WT: Array) -> ToolPath:
 
 @dataclass(frozen=True, eq=False)
 class CellScene:
-    """The static markers (plate, seam) and the plate frame (see :func:`cell_scene`)."""
+    """The static markers (plate, seam), their encoded bytes and the plate frame
+    (see :func:`cell_scene`)."""
 
     X_WP: Array
     static: tuple[cdr.Marker, ...]
+    packer: cdr.MarkerArrayPacker
 
 
 def _profile_samples(process: ProcessParams, s0: float, s1: float) -> list[float]:
@@ -212,7 +214,7 @@ def cell_scene(process: ProcessParams, params: MarkerParams, *,
             static.append(cdr.Marker(frame_id='workpiece', ns='seam', id=IDS['seam'],
                                      type=cdr.LINE_STRIP, scale=(params.line_width, 0.0, 0.0),
                                      color=SEAM_COLOUR, points=pts))
-    return CellScene(X_WP=X, static=tuple(static))
+    return CellScene(X_WP=X, static=tuple(static), packer=cdr.MarkerArrayPacker(static))
 
 
 def cell_markers(scene: CellScene, params: MarkerParams, *, stamp_ns: int, path: ToolPath,
@@ -240,6 +242,25 @@ def cell_markers(scene: CellScene, params: MarkerParams, *, stamp_ns: int, path:
     include_static : bool
         Whether the plate and seam are part of this message.
     """
+    out = list(scene.static) if include_static else []
+    out += _dynamic(params, stamp_ns=stamp_ns, path=path, p_WT=p_WT, z_T_W=z_T_W,
+                    force_axial=force_axial, depth=depth)
+    return out
+
+
+def cell_markers_cdr(scene: CellScene, params: MarkerParams, *, stamp_ns: int, path: ToolPath,
+                     p_WT: Array, z_T_W: Array, force_axial: float, depth: float,
+                     include_static: bool = True) -> bytes:
+    """CDR bytes of the ``/cell/markers`` message of :func:`cell_markers` (the same bytes as
+    ``cdr.marker_array(cell_markers(...))``; the static part is encoded once, in the scene)."""
+    dynamic = _dynamic(params, stamp_ns=stamp_ns, path=path, p_WT=p_WT, z_T_W=z_T_W,
+                       force_axial=force_axial, depth=depth)
+    return scene.packer.pack(dynamic, include_fixed=include_static)
+
+
+def _dynamic(params: MarkerParams, *, stamp_ns: int, path: ToolPath, p_WT: Array, z_T_W: Array,
+             force_axial: float, depth: float) -> list[cdr.Marker]:
+    """Tool path, force arrow and depth text of the state (validated)."""
     p = np.asarray(p_WT, dtype=np.float64).reshape(-1)
     z = np.asarray(z_T_W, dtype=np.float64).reshape(-1)
     if p.shape != (3,) or z.shape != (3,):
@@ -247,7 +268,7 @@ def cell_markers(scene: CellScene, params: MarkerParams, *, stamp_ns: int, path:
     if not (math.isfinite(force_axial) and math.isfinite(depth)):
         raise ValueError(f'force_axial = {force_axial!r} N and depth = {depth!r} m must be '
                          'finite')
-    out = list(scene.static) if include_static else []
+    out: list[cdr.Marker] = []
     ns = int(stamp_ns)
     if path.points.shape[0] >= 2:
         out.append(cdr.Marker(frame_id='world', stamp_ns=ns, ns='tool_path',

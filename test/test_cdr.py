@@ -156,6 +156,12 @@ def _marker_case(rng: random.Random):
               mesh_use_embedded_materials=rng.random() < 0.5)
     if rng.random() < 0.3:
         kw['points'] = [tuple(p) for p in kw['points']]  # sequences serialise the same
+    if rng.random() < 0.5:  # the default texture and mesh fields (the encoder's fast path)
+        for key in ('texture_resource', 'texture_frame_id', 'texture_format'):
+            kw[key] = ''
+        kw.update(texture_stamp_ns=0, texture_data=b'', uv_coordinates=[])
+    if rng.random() < 0.5:
+        kw.update(mesh_resource='', mesh_file_name='', mesh_file_data=b'')
     m = cdr.Marker(**kw)
     point = T['geometry_msgs/msg/Point']
     color = T['std_msgs/msg/ColorRGBA']

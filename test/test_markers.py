@@ -189,3 +189,20 @@ def test_cell_markers_refuse_bad_state(kw, text):
 def test_path_step_refuses_a_non_finite_point():
     with pytest.raises(ValueError, match=r'p_WT = \[0.0, nan, 0.0\] must be 3 finite values'):
         mk.path_step(P, mk.path_init(), np.array([0.0, math.nan, 0.0]))
+
+
+@pytest.mark.parametrize('include_static', [True, False])
+def test_cell_markers_cdr_gives_the_bytes_of_marker_array_of_cell_markers(include_static):
+    # The static part is encoded once in the scene; the message must not change by it.
+    proc = _disturbance_process()
+    scene = mk.cell_scene(proc, P, seam_W=np.array([[1.8, -0.15, 0.7941], [1.8, 0.15, 0.7]]))
+    path = mk.path_init()
+    rng = np.random.default_rng(1)
+    for k in range(60):
+        p = np.array([1.8, -0.15 + 0.003 * k, 0.7941]) + rng.normal(0, 1e-4, 3)
+        path = mk.path_step(P, path, p)
+        kw = dict(stamp_ns=40_000_000_000 + k, path=path, p_WT=p,
+                  z_T_W=np.array([0.0, 0.0, -1.0]), force_axial=7000.0 * (k % 3 > 0),
+                  depth=1e-4 * k, include_static=include_static)
+        assert mk.cell_markers_cdr(scene, P, **kw) == cdr.marker_array(
+            mk.cell_markers(scene, P, **kw))

@@ -322,10 +322,7 @@ TEXT_VIEW_FACING, MESH_RESOURCE, TRIANGLE_LIST, ARROW_STRIP = 9, 10, 11, 12
 ADD, DELETE, DELETEALL = 0, 2, 3
 
 _ZEROS = tuple(bytes(n) for n in range(8))
-_I3 = struct.Struct('<3i')
 _II = struct.Struct('<iI')
-_D10 = struct.Struct('<10d')
-_F4 = struct.Struct('<4f')
 
 
 class _Writer:
@@ -384,28 +381,81 @@ class _Writer:
             self.buf += struct.pack(f'<{len(flat)}f', *flat)
 
 
+_HEADS: dict[tuple[int, str, str], Callable[..., bytes]] = {}
+
+
+def _head(offset: int, frame: str, ns: str) -> Callable[..., bytes]:
+    """Packer of a Marker's fields from ``header`` to ``frame_locked`` starting at ``offset``
+    (mod 8) from the end of the encapsulation header: one ``struct`` call with the padding."""
+    key = (offset % 8, frame, ns)
+    pack = _HEADS.get(key)
+    if pack is None:
+        if len(_HEADS) > 4096:  # bounded: a caller with ever new names gets no unbounded cache
+            _HEADS.clear()
+        lay = _Layout()
+        lay.fmt, lay.pos = ['<'], offset % 8
+        lay.header(frame.encode()).string(len(ns.encode())).prim('i', 3).prim('d', 10)
+        pack = _HEADS[key] = lay.prim('f', 4).prim('i').prim('I').prim('B').build().pack
+    return pack
+
+
+def _empty_runs() -> tuple[tuple[bytes, ...], tuple[bytes, ...]]:
+    """Bytes of the default texture/uv fields and of the default mesh fields, for each start
+    offset mod 4 (the largest alignment inside them is 4)."""
+    first: list[bytes] = []
+    second: list[bytes] = []
+    for r in range(4):
+        for out, fields in ((first, 'texture'), (second, 'mesh')):
+            w = _Writer()
+            w.buf += bytes(r)
+            start = len(w.buf)
+            if fields == 'texture':
+                w.string('')
+                w.header(0, '')
+                w.string('')
+                w.octets(b'')
+                w.u32(0)
+            else:
+                w.string('')
+                w.string('')
+                w.octets(b'')
+            out.append(bytes(w.buf[start:]))
+    return tuple(first), tuple(second)
+
+
+_TEXTURE_DEFAULT, _MESH_DEFAULT = _empty_runs()
+
+
 def _marker(w: _Writer, m: Marker) -> None:
-    w.header(m.stamp_ns, m.frame_id)
-    w.string(m.ns)
-    w.align(4)
-    w.buf += _I3.pack(int(m.id), int(m.type), int(m.action))
-    w.align(8)
-    w.buf += _D10.pack(*_floats(m.pose)[:7], *_floats(m.scale)[:3])
-    w.buf += _F4.pack(*_floats(m.color)[:4])  # offset already 4-aligned after the doubles
-    w.buf += _II.pack(*divmod(int(m.lifetime_ns), _NS))
-    w.buf += b'\x01' if m.frame_locked else b'\x00'
+    buf = w.buf
+    sec, nsec = divmod(int(m.stamp_ns), _NS)
+    lsec, lnsec = divmod(int(m.lifetime_ns), _NS)
+    f, n = m.frame_id.encode(), m.ns.encode()
+    buf += _head(len(buf) - 4, m.frame_id, m.ns)(
+        sec, nsec, len(f) + 1, f, len(n) + 1, n, int(m.id), int(m.type), int(m.action),
+        *_floats(m.pose)[:7], *_floats(m.scale)[:3], *_floats(m.color)[:4], lsec, lnsec,
+        1 if m.frame_locked else 0)
     w.float64_rows(m.points, 3)
     w.float32_rows(m.colors, 4)
-    w.string(m.texture_resource)
-    w.header(m.texture_stamp_ns, m.texture_frame_id)
-    w.string(m.texture_format)
-    w.octets(bytes(m.texture_data))
-    w.float32_rows(m.uv_coordinates, 2)
+    default_texture = (not m.texture_resource and not m.texture_stamp_ns
+                       and not m.texture_frame_id and not m.texture_format
+                       and not m.texture_data and not len(m.uv_coordinates))
+    if default_texture:
+        buf += _TEXTURE_DEFAULT[(len(buf) - 4) % 4]
+    else:
+        w.string(m.texture_resource)
+        w.header(m.texture_stamp_ns, m.texture_frame_id)
+        w.string(m.texture_format)
+        w.octets(bytes(m.texture_data))
+        w.float32_rows(m.uv_coordinates, 2)
     w.string(m.text)
-    w.string(m.mesh_resource)
-    w.string(m.mesh_file_name)
-    w.octets(bytes(m.mesh_file_data))
-    w.buf += b'\x01' if m.mesh_use_embedded_materials else b'\x00'
+    if not m.mesh_resource and not m.mesh_file_name and not m.mesh_file_data:
+        buf += _MESH_DEFAULT[(len(buf) - 4) % 4]
+    else:
+        w.string(m.mesh_resource)
+        w.string(m.mesh_file_name)
+        w.octets(bytes(m.mesh_file_data))
+    buf += b'\x01' if m.mesh_use_embedded_materials else b'\x00'
 
 
 def marker_array(markers: Sequence[Marker]) -> bytes:
@@ -415,3 +465,30 @@ def marker_array(markers: Sequence[Marker]) -> bytes:
     for m in markers:
         _marker(w, m)
     return bytes(w.buf)
+
+
+class MarkerArrayPacker:
+    """``visualization_msgs/MarkerArray`` whose first markers are fixed (a scene's static part).
+
+    The fixed markers always start right after the array's count, so their bytes are encoded
+    once; :meth:`pack` appends the varying markers. Same bytes as :func:`marker_array`.
+    """
+
+    def __init__(self, fixed: Sequence[Marker]) -> None:
+        self.fixed = tuple(fixed)
+        w = _Writer()
+        w.u32(0)
+        for m in self.fixed:
+            _marker(w, m)
+        self._body = bytes(w.buf[8:])  # after the encapsulation header and the count
+
+    def pack(self, markers: Sequence[Marker], *, include_fixed: bool = True) -> bytes:
+        """CDR bytes of the fixed markers (when ``include_fixed``) followed by ``markers``."""
+        if not include_fixed:
+            return marker_array(markers)
+        w = _Writer()
+        w.u32(len(self.fixed) + len(markers))
+        w.buf += self._body
+        for m in markers:
+            _marker(w, m)
+        return bytes(w.buf)
