@@ -74,10 +74,16 @@ def test_direct_and_lockstep_give_bit_identical_payloads(runs):
     assert differing == [], f'topics that differ: {differing}'
 
 
+def _nonzero(counts):
+    """Topic counts without the topics of no message: the catalogue's visualisation topics
+    are recorded (0 messages) before every one of them has a publisher in the graph."""
+    return {t: n for t, n in counts.items() if n}
+
+
 def test_recording_loses_nothing_in_lockstep_and_counts_match_the_rates(runs):
     for name in ('a', 'd'):
         r = runs[name]
-        assert r.published == r.recorded, name
+        assert _nonzero(r.published) == _nonzero(r.recorded), name
         assert r.summary['messages_lost'] == {}
     counts = runs['a'].recorded
     steps = int(round(LOCKSTEP_S / 0.004))
@@ -246,7 +252,8 @@ def test_live_run_one_process_per_node_records_everything_published(tmp_path):
     r = run_scenario('short_weld', mode='live', duration=2.0, out=tmp_path / 'live',
                      report=False, progress=False)
     assert r.sim_time >= 2.0
-    assert r.published and r.published == r.recorded, r.summary['messages_lost']
+    assert r.published and _nonzero(r.published) == _nonzero(r.recorded), r.summary[
+        'messages_lost']
     stats = r.summary['node_stats']
     assert set(stats) == {'robot_plant', 'trajectory_generator', 'fsw_process',
                           'force_controller', 'bag_recorder'}
