@@ -122,3 +122,18 @@ fsw_process:
     phase_axial_speed: 2.0e-05
     # withdrawal rate that starts a retract (with the shoulder out of contact) [m/s] float [1e-07, 1] [m/s] [est: 0.5 mm/s]
     phase_retract_speed: 0.0005
+    # --- /cell/markers (fsw_process_model.markers.MarkerParams, prefix markers.) ---
+    # period of /cell/markers (0: not published); rounded to whole exchange periods [s] float [0, 10] [s] [est: 10 Hz, enough to watch a weld]
+    markers.period: 0.1
+    # length of the axial-force arrow per kN [m/kN] float [0.0001, 1] [m/kN] [est: 7 kN gives 0.21 m, a third of the plate]
+    markers.force_scale: 0.03
+    # a tool path point is kept once the tool is this far from the last kept one [m] float [1e-05, 0.1] [m] [est: below the path deviations]
+    markers.path_spacing: 0.001
+    # most recent tool path points drawn [] int [2, 1e+06] [est: 3 m of path at 1 mm spacing]
+    markers.path_window: 3000
+    # height of the drawn seam above the plate surface [m] float [0, 0.01] [m] [est: visible above the surface, below the tool scale]
+    markers.seam_lift: 0.0005
+    # width of the seam and tool path lines [m] float [0.0001, 0.1] [m] [est: visible at cell scale]
+    markers.line_width: 0.003
+    # height of the plunge depth text [m] float [0.001, 1] [m] [est: readable at cell scale]
+    markers.text_height: 0.03

@@ -124,3 +124,5 @@ robot_plant:
     wait_for_matches: 0
     # live mode: stop advancing at this sim time (0: never), so a run ends exactly there and the graph goes quiet before shutdown [s] float [0, 1e+06] [s] [est: clean end of a live run]
     stop_at: 0.0
+    # period of /tf (link-side TF tree; 0: not published); rounded to whole exchange periods [s] float [0, 10] [s] [est: 50 Hz, the usual robot_state_publisher rate]
+    tf_period: 0.02

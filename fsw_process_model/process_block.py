@@ -11,7 +11,11 @@ Ports (topics in ``launch_scripts.graph.description``):
 - out at ``t``: ``wrench`` (tool frame, about the pin tip [N, N·m]), ``contact_jacobian``
   (``[k_d N/m, c_d N·s/m, n_x, n_y, n_z, stamp_ns]``), ``plunge_depth`` [m],
   ``tool_temperature`` [°C], ``plunge_depth_nominal`` and ``plunge_depth_compensated`` [m]
-  (thesis §4.5 methods 2 and 3), and on change ``phase`` and ``fault`` (the latched fault text).
+  (thesis §4.5 methods 2 and 3), and on change ``phase`` and ``fault`` (the latched fault text);
+  once (at the first computation) ``tf_static`` (world -> workpiece, ``workpiece.X_WP``) and
+  every ``markers.period`` ``markers`` (``fsw_process_model.markers``: the plate with its surface
+  profile, the programmed seam of ``trajectory.program``, the tool path, the axial-force arrow,
+  the plunge depth; the static part in the first message and then once a second).
 
 A pose or twist with NaN/inf or a non-unit quaternion is dropped and counted; no output is
 computed for its stamp.
@@ -24,11 +28,20 @@ from typing import Any
 
 import numpy as np
 
+from fsw_process_model.markers import cell_markers_cdr, cell_scene, MarkerParams, path_init
+from fsw_process_model.markers import path_step
 from fsw_process_model.params import ProcessParams
 from fsw_process_model.process import FIRST_STEP_DT, process_init, process_step
 from fsw_process_model.process import rot_from_unit_quat
 from fsw_process_model.workpiece import compensated_depth, plunge_depth
+from fsw_robot_sim.program import load_program, program_path
+from fsw_robot_sim.seam import weld_seam
+from fsw_robot_sim.tf_tree import transform_values
+from fsw_robot_sim.trajectory import TrajectoryNodeParams
+from launch_scripts.common import cdr
 from launch_scripts.common.block import Block, Held, Out
+
+_STATIC_EVERY_NS = 1_000_000_000   # the markers' static part: again once a second
 
 
 class ProcessBlock(Block):
@@ -36,11 +49,24 @@ class ProcessBlock(Block):
 
     inputs = ('tcp_pose', 'tcp_twist', 'tcp_pose_nominal', 'spindle_speed')
     outputs = ('wrench', 'contact_jacobian', 'plunge_depth', 'tool_temperature',
-               'plunge_depth_nominal', 'plunge_depth_compensated', 'phase', 'fault')
+               'plunge_depth_nominal', 'plunge_depth_compensated', 'phase', 'fault',
+               'tf_static', 'markers')
 
-    def __init__(self, params: ProcessParams) -> None:
+    def __init__(self, params: ProcessParams, markers: MarkerParams | None = None,
+                 trajectory: TrajectoryNodeParams | None = None) -> None:
         super().__init__()
         self.params = params
+        self.markers = markers or MarkerParams()
+        seam = None
+        if trajectory is not None:
+            try:
+                seam = weld_seam(load_program(program_path(trajectory.program)))
+            except (ValueError, FileNotFoundError) as exc:
+                self.note('warning', f'no seam marker: {exc}')
+        self._scene = cell_scene(params, self.markers, seam_W=seam)
+        self._path = path_init()
+        self._markers_every = int(round(self.markers.period * 1e9))
+        self._static_sent = False
         self.state = process_init(params)
         self.spindle_speed = 0.0
         self.phase: str | None = None
@@ -49,7 +75,7 @@ class ProcessBlock(Block):
         self.last_axial_force = 0.0
         self.last_plunge_depth = 0.0
         self._spindle: Held[float] = Held()
-        self._pose: dict[int, tuple[Any, Any]] = {}
+        self._pose: dict[int, tuple[Any, Any, Any]] = {}
         self._twist: dict[int, Any] = {}
         self._nominal: dict[int, tuple[Any, Any]] = {}
         self._force: dict[int, float] = {}
@@ -71,7 +97,7 @@ class ProcessBlock(Block):
             pose = self._checked_pose(value, '/tcp_pose')
             if pose is None:
                 return []
-            self._pose[ns] = (pose[0], value[1])
+            self._pose[ns] = (pose[0], value[1], pose[1])
             return self._try(ns)
         if port == 'tcp_twist':
             if not math.isfinite(float(np.sum(value))):
@@ -95,7 +121,7 @@ class ProcessBlock(Block):
     def _try(self, ns: int) -> list[Out]:
         if ns not in self._pose or ns not in self._twist:
             return []
-        (p, quat), V = self._pose.pop(ns), self._twist.pop(ns)
+        (p, quat, R), V = self._pose.pop(ns), self._twist.pop(ns)
         for d in (self._pose, self._twist):
             for k in [k for k in d if k <= ns]:
                 del d[k]
@@ -120,6 +146,16 @@ class ProcessBlock(Block):
             ('tool_temperature', ns, (out.temperature - 273.15, 0.0))]
         self._force = {ns: out.force_axial}
         outs += self._try_nominal(ns)
+        if not self._static_sent:
+            self._static_sent = True
+            outs.append(('tf_static', ns, cdr.tf_message(
+                [(ns, 'world', 'workpiece', transform_values(self._scene.X_WP))])))
+        if self._markers_every and ns % self._markers_every == 0:
+            self._path = path_step(self.markers, self._path, p)
+            outs.append(('markers', ns, cell_markers_cdr(
+                self._scene, self.markers, stamp_ns=ns, path=self._path, p_WT=p,
+                z_T_W=R[:, 2], force_axial=float(out.force_axial),
+                depth=float(out.plunge_depth), include_static=ns % _STATIC_EVERY_NS == 0)))
         if out.phase != self.phase:
             self.phase = out.phase
             outs.append(('phase', ns, out.phase))

@@ -147,6 +147,10 @@ class PlantNodeParams:
                                       desc='live mode: publish t = 0 and start the clock once '
                                       'every output topic has this many matched subscriptions',
                                       source='[est: nothing published before discovery is lost]')
+    tf_period: float = param(0.02, unit='s', lo=0.0, hi=10.0,
+                             desc='period of /tf (link-side TF tree; 0: not published); '
+                             'rounded to whole exchange periods',
+                             source='[est: 50 Hz, the usual robot_state_publisher rate]')
     wait_for_matches: int = param(0, unit='1', lo=0, hi=10000,
                                   desc='live mode: and once the output topics have this many '
                                   'matched subscriptions in total (the live runner passes the '

@@ -8,7 +8,10 @@ Ports (topics in ``launch_scripts.graph.description``):
   newest of each stamped strictly before the end of the period, each used once;
 - out, every exchange and stamped with the new sim time: ``clock``, ``joint_states`` (link
   side), ``motor_states`` (motor side), ``tcp_pose``, ``tcp_pose_nominal``, ``tcp_twist``,
-  ``ft_wrench`` (F/T sensor, ft_sensor frame).
+  ``ft_wrench`` (F/T sensor, ft_sensor frame); every ``tf_period``: ``tf`` (base_link ->
+  link1..link6 -> flange from the link-side angles, ``fsw_robot_sim.tf_tree``); once, at t = 0:
+  ``robot_description`` (the URDF of ``fsw_robot_sim.urdf``) and ``tf_static`` (world ->
+  base_link, flange -> ft_sensor -> tool).
 
 A process wrench is paired with the linearisation stamped like it (between process messages
 the plant extrapolates the axial force with it: ``fsw_robot_sim.plant``).
@@ -24,6 +27,9 @@ import numpy as np
 from fsw_robot_sim.description import RobotParams
 from fsw_robot_sim.plant import JointCommand, plant_init, plant_outputs, plant_step
 from fsw_robot_sim.plant import PlantNodeParams, PlantOutputs, PlantParams, ProcessWrench
+from fsw_robot_sim.tf_tree import DYNAMIC_FRAMES, dynamic_transforms, tf_tree
+from fsw_robot_sim.urdf import urdf_xml
+from launch_scripts.common import cdr
 from launch_scripts.common.block import Block, Held, Out
 
 _JAC_KEPT = 8   # linearisations kept by stamp, waiting for their wrench
@@ -39,7 +45,7 @@ class PlantBlock(Block):
 
     inputs = ('command', 'wrench', 'contact_jacobian')
     outputs = ('clock', 'joint_states', 'motor_states', 'tcp_pose', 'tcp_pose_nominal',
-               'tcp_twist', 'ft_wrench')
+               'tcp_twist', 'ft_wrench', 'robot_description', 'tf_static', 'tf')
 
     def __init__(self, robot: RobotParams, params: PlantParams,
                  node_params: PlantNodeParams) -> None:
@@ -53,6 +59,11 @@ class PlantBlock(Block):
         self._cmd: Held[JointCommand] = Held()
         self._wrench: Held[Any] = Held()
         self._jac: dict[int, Any] = {}
+        # The TF tree of the robot's own frames (the workpiece pose is the process's).
+        self._tree = tf_tree(robot, np.eye(4))
+        self._tf = cdr.TfMessage(DYNAMIC_FRAMES)
+        n = int(round(node_params.tf_period / params.exchange_period))
+        self._tf_every = max(n, 1) * self.exchange_ns if node_params.tf_period > 0 else 0
 
     def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
         if port == 'command':
@@ -78,7 +89,11 @@ class PlantBlock(Block):
         return []
 
     def start(self) -> list[Out]:
-        return self._outputs(plant_outputs(self.robot, self.params, self.state))
+        outs = self._outputs(plant_outputs(self.robot, self.params, self.state))
+        static = [(0, parent, child, v) for parent, child, v in self._tree.static
+                  if child != 'workpiece']
+        return outs + [('robot_description', 0, urdf_xml(self.robot)),
+                       ('tf_static', 0, cdr.tf_message(static))]
 
     def advance(self) -> list[Out]:
         """Integrate one exchange period with the newest inputs, then the outputs at the new
@@ -108,7 +123,9 @@ class PlantBlock(Block):
                 ('motor_states', ns, (o.theta, o.theta_dot, o.tau_m)),
                 ('tcp_pose', ns, (o.p_WT, o.quat_WT)),
                 ('tcp_pose_nominal', ns, (o.p_WT_nominal, o.quat_WT_nominal)),
-                ('tcp_twist', ns, o.V_WT), ('ft_wrench', ns, o.F_S_S)]
+                ('tcp_twist', ns, o.V_WT), ('ft_wrench', ns, o.F_S_S)] + (
+                    [('tf', ns, self._tf.pack(ns, dynamic_transforms(self._tree, o.q)))]
+                    if self._tf_every and ns % self._tf_every == 0 else [])
 
     def stats(self) -> dict[str, int]:
         out = super().stats()

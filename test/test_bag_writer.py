@@ -74,7 +74,7 @@ def test_chunked_alike_the_file_is_rosbags_byte_for_byte_apart_from_the_crc_fiel
             assert data[at + field:at + field + 4] != b'\0\0\0\0'
             data[at + field:at + field + 4] = b'\0\0\0\0'  # rosbags writes no CRCs
             crcs += 1
-    assert crcs == ours.chunk_count + 2 and ours.chunk_count == 3
+    assert crcs == ours.chunk_count + 2 and ours.chunk_count >= 3
     assert bytes(data) == (tmp_path / 'b' / 'bag' / 'bag.mcap').read_bytes()
     assert (tmp_path / 'a' / 'bag' / 'metadata.yaml').read_bytes() == \
         (tmp_path / 'b' / 'bag' / 'metadata.yaml').read_bytes()

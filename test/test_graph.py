@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from launch_scripts.bags.reader import read_raw
+from launch_scripts.common import cdr
 from launch_scripts.common.block import Block, Held
 from launch_scripts.common.errors import BadMessage
 from launch_scripts.common.paramspec import param
@@ -167,6 +168,12 @@ def _sample(topic, rng):
     size = {'TwistStamped': 6, 'WrenchStamped': 6, 'Vector3Stamped': 3}.get(kind)
     if size:
         return rng.normal(size=size)
+    if kind == 'TFMessage':
+        return cdr.tf_message([(int(rng.integers(0, 2**40)), 'world', 'base_link',
+                                rng.normal(size=7))])
+    if kind == 'MarkerArray':
+        return cdr.marker_array([cdr.Marker(frame_id='world', ns='x', id=1,
+                                            type=cdr.LINE_STRIP, points=rng.normal(size=(4, 3)))])
     return {'Temperature': (20.5, 0.0), 'Float64': -0.25, 'Bool': True, 'String': 'weld',
             'Clock': None, 'Float64MultiArray': rng.normal(size=6)}[kind]
 

@@ -36,7 +36,7 @@ from launch_scripts.ros.params import declare_params
 
 _STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-_SUB_QOS = {'sensor': _STREAM, 'event': qos.EVENT, 'clock': qos.CLOCK}
+_SUB_QOS = {'sensor': _STREAM, 'event': qos.EVENT_SUB, 'clock': qos.CLOCK}
 # /clock is subscribed best effort, so that both a reliable publisher (robot_plant) and a
 # best-effort one (bag_player --clock, ros2 bag play) match; deep enough to drop nothing.
 _CLOCK_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,

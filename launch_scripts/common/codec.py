@@ -14,6 +14,7 @@ for byte what rosbags' serialiser gives) and back. Values by type:
 ``sensor_msgs/msg/Temperature``     ``(temperature, variance)``
 ``std_msgs/msg/Float64MultiArray``  array (n,) (empty layout)
 ``std_msgs/msg/Float64`` / ``Bool`` / ``String``   float / bool / str
+``tf2_msgs/msg/TFMessage``, ``visualization_msgs/msg/MarkerArray``  their CDR bytes
 ==================================  ========================================================
 
 Decoding checks the structure — encapsulation, length, ``frame_id``, joint names and the
@@ -94,6 +95,10 @@ class Codec:
             self.encode, self.decode = self._enc_str, self._dec_str
         elif kind == 'Float64MultiArray':
             self.encode, self.decode = self._enc_multi, self._dec_multi
+        elif kind in ('TFMessage', 'MarkerArray'):
+            # Variable-layout observation messages: the block encodes them (``cdr.tf_message``,
+            # ``cdr.marker_array``); the value is the CDR bytes.
+            self.encode, self.decode = self._enc_raw, self._dec_raw
         else:
             raise ValueError(f'no codec for message type {msgtype!r}')
 
@@ -164,6 +169,14 @@ class Codec:
                 raise BadMessage(f'{what}.{key}: expected {len(self.names)} values, '
                                  f'got {vec.size}', reason='length')
         return ns, (vectors[0], vectors[1], vectors[2])
+
+    # --- pre-encoded observation messages ---------------------------------------------------
+
+    def _enc_raw(self, ns: int, value: Any) -> bytes:
+        return bytes(value)
+
+    def _dec_raw(self, raw: bytes) -> tuple[int, Any]:
+        return 0, bytes(raw)
 
     # --- unstamped and small types ---------------------------------------------------------
 

@@ -61,6 +61,9 @@ class TopicSpec:
         One line: what the message carries, with units.
     sub_qos : str or None
         QoS kind of the subscriptions when it differs from the offered one.
+    multi : bool
+        Several nodes publish it, each its own part (``/tf_static``, ``/cell/markers``: the ROS
+        way for static transforms and marker arrays).
     """
 
     name: str
@@ -70,6 +73,7 @@ class TopicSpec:
     frame: str
     doc: str
     sub_qos: str | None = None
+    multi: bool = False
 
     @property
     def stamped(self) -> bool:
@@ -209,13 +213,14 @@ class Graph:
         if len(set(names)) != len(names):
             raise ValueError(f'graph: duplicate node names in {names}')
         catalogue = {t.name for t in self.topics}
+        multi = {t.name for t in self.topics if t.multi}
         producers: dict[str, str] = {}
         for n in self.nodes:
             for o in n.outputs:
-                if o.topic in producers:
+                if o.topic in producers and o.topic not in multi:
                     raise ValueError(f'graph: {o.topic} is published by both '
                                      f'{producers[o.topic]} and {n.name}')
-                producers[o.topic] = n.name
+                producers.setdefault(o.topic, n.name)
             for i in n.inputs:
                 if i.role not in ROLES:
                     raise ValueError(f'graph: node {n.name} input {i.port}: role {i.role!r} '
@@ -259,8 +264,13 @@ class Graph:
     def catalogue(self) -> dict[str, TopicSpec]:
         return {t.name: t for t in self.topics}
 
+    def producers(self, topic: str) -> list[str]:
+        """The nodes that publish ``topic`` (one, unless the topic is ``multi``)."""
+        return [n.name for n in self.nodes for o in n.outputs if o.topic == topic]
+
     def producer(self, topic: str) -> str:
-        return next(n.name for n in self.nodes for o in n.outputs if o.topic == topic)
+        """The (first) node that publishes ``topic``."""
+        return self.producers(topic)[0]
 
     def consumers(self, topic: str) -> list[tuple[str, Input]]:
         """``(node, input)`` of every subscription of ``topic``, in node order."""
@@ -300,15 +310,15 @@ def mermaid(graph: Graph) -> str:
         lines.append(f'  {n.name}["{n.name}"]')
     for n in graph.nodes:
         for i in n.inputs:
-            src = graph.producer(i.topic)
             arrow = '-->' if i.role == 'trigger' else '-.->'
-            lines.append(f'  {src} {arrow}|{i.topic}| {n.name}')
+            for src in graph.producers(i.topic):
+                lines.append(f'  {src} {arrow}|{i.topic}| {n.name}')
     return '\n'.join(lines) + '\n'
 
 
 def _t(name: str, msgtype: str, qos: str, period: float | None, frame: str, doc: str,
-       sub_qos: str | None = None) -> TopicSpec:
-    return TopicSpec(name, msgtype, qos, period, frame, doc, sub_qos)
+       sub_qos: str | None = None, multi: bool = False) -> TopicSpec:
+    return TopicSpec(name, msgtype, qos, period, frame, doc, sub_qos, multi)
 
 
 _EX = 0.004   # exchange period [s] (robot_plant.exchange_period default)
@@ -361,6 +371,17 @@ TOPICS: tuple[TopicSpec, ...] = (
        'absolute TCP offset [m] in the tool frame'),
     _t('/force_controller/state', 'std_msgs/msg/String', 'sensor', _RSI, '',
        'JSON: law, mode, fault, saturation, counters'),
+    # Visualisation (RViz, Foxglove): the URDF once, the TF tree, the cell's markers.
+    _t('/robot_description', 'std_msgs/msg/String', 'event', None, '',
+       'URDF generated from the robot description, once (as robot_state_publisher offers it)'),
+    _t('/tf_static', 'tf2_msgs/msg/TFMessage', 'event', None, '',
+       'once: world->base_link, flange->ft_sensor->tool (robot_plant); world->workpiece '
+       '(fsw_process)', multi=True),
+    _t('/tf', 'tf2_msgs/msg/TFMessage', 'sensor', 0.02, '',
+       'base_link->link1..link6->flange from the link-side joint angles (tf_period)'),
+    _t('/cell/markers', 'visualization_msgs/msg/MarkerArray', 'sensor', 0.1, '',
+       'plate, programmed seam, tool path, axial-force arrow, plunge depth text '
+       '(fsw_process, marker period)', multi=True),
 )
 
 CELL = Graph(
@@ -380,12 +401,17 @@ CELL = Graph(
                      Output('motor_states', '/motor_states'), Output('tcp_pose', '/tcp_pose'),
                      Output('tcp_pose_nominal', '/tcp_pose_nominal'),
                      Output('tcp_twist', '/tcp_twist'),
-                     Output('ft_wrench', '/ft_sensor/wrench'))),
+                     Output('ft_wrench', '/ft_sensor/wrench'),
+                     Output('robot_description', '/robot_description'),
+                     Output('tf_static', '/tf_static'), Output('tf', '/tf'))),
         NodeSpec(
             name='fsw_process', executable='fsw_process',
             entry='fsw_process_model.process_node:main',
             block='fsw_process_model.process_block:ProcessBlock',
-            params=(ParamGroup('fsw_process_model.params:ProcessParams'),),
+            params=(ParamGroup('fsw_process_model.params:ProcessParams'),
+                    ParamGroup('fsw_process_model.markers:MarkerParams', prefix='markers.'),
+                    ParamGroup('fsw_robot_sim.trajectory:TrajectoryNodeParams',
+                               prefix='trajectory.', source='trajectory_generator')),
             config='process_aa6061.yaml', seeds=(('seed', 1),),
             inputs=(Input('tcp_pose', '/tcp_pose', 'trigger'),
                     Input('tcp_twist', '/tcp_twist', 'trigger'),
@@ -397,7 +423,8 @@ CELL = Graph(
                      Output('tool_temperature', '/fsw/tool_temperature'),
                      Output('plunge_depth_nominal', '/fsw/plunge_depth_nominal'),
                      Output('plunge_depth_compensated', '/fsw/plunge_depth_compensated'),
-                     Output('phase', '/fsw/phase'), Output('fault', '/fsw/fault'))),
+                     Output('phase', '/fsw/phase'), Output('fault', '/fsw/fault'),
+                     Output('tf_static', '/tf_static'), Output('markers', '/cell/markers'))),
         NodeSpec(
             name='force_controller', executable='force_controller',
             entry='fsw_force_controller.controller_node:main',

@@ -35,6 +35,7 @@ from launch_scripts.ros.node import CountingNode
 from launch_scripts.ros.params import declare_params
 
 _QOS = {'sensor': qos.SENSOR, 'event': qos.EVENT, 'clock': qos.CLOCK}
+_SUB_QOS = {'sensor': qos.SENSOR, 'event': qos.EVENT_SUB, 'clock': qos.CLOCK}
 
 
 class BlockNode(CountingNode):
@@ -68,7 +69,7 @@ class BlockNode(CountingNode):
             t = catalogue[inp.topic]
             self.create_subscription(msg_class(t.msgtype), inp.topic,
                                      self._callback(inp.port, codec(t).decode, not t.stamped),
-                                     _QOS[t.sub_qos or t.qos], raw=True)
+                                     _SUB_QOS[t.sub_qos or t.qos], raw=True)
         for srv in spec.services:
             self._service(srv.name, srv.srvtype, getattr(self.block, srv.method))
         self._log_notes()
@@ -151,7 +152,9 @@ class TimeMasterNode(BlockNode):
         self._started = npar.lockstep or (npar.wait_for_subscribers == 0
                                           and npar.wait_for_matches == 0)
         self._matched_at: float | None = None
-        if self._started:
+        # In lockstep the harness publishes t = 0 once the graph has matched (a transient-local
+        # output published before would reach a late subscriber twice).
+        if self._started and not npar.lockstep:
             self.publish_initial()
         if not npar.lockstep:
             self._period = self.block.params.exchange_period / npar.real_time_factor

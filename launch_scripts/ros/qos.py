@@ -5,6 +5,8 @@
   behind by 0.4 s at the 4 ms exchange period.
 - ``EVENT``: reliable, keep-last 1, transient-local: on-change state (phase, force reference,
   spindle speed, enable) that a late joiner must still receive.
+- ``EVENT_SUB``: what the subscriptions of event topics use (depth 100: several publishers or
+  events in one step are all kept).
 - ``CLOCK``: what ``ros2 bag play --clock`` and rclpy's TimeSource use (best effort, depth 1).
 """
 
@@ -17,5 +19,11 @@ SENSOR = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
 EVENT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                    reliability=ReliabilityPolicy.RELIABLE,
                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Subscriptions of event topics: transient local like the publishers, but deep enough that two
+# events reaching one reader before its executor takes them (two publishers of /tf_static, two
+# program events in one step) are both kept.
+EVENT_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                    reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
