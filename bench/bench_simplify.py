@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from fsw_robot_sim import description, simplify, symbolic
 from fsw_robot_sim.interval import subdivide
+from launch_scripts.app import simplify_cli
 
 
 def _mp_term_bound(model, mono, coef, dom, n_sub):
@@ -57,7 +58,7 @@ def main():
     model = symbolic.load_terms()
     full = simplify.Dynamics(model)
     t0 = time.perf_counter()
-    trs = simplify.scenario_trajectories(robot)
+    trs = simplify_cli.scenario_trajectories(robot)
     t_traj = time.perf_counter() - t0
     n_cycles = sum(tr.t.size for tr in trs)
     t_full = simplify.call_time(full, 2000)

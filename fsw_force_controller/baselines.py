@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fsw_force_controller.design import (
-    DesignResult, pi_as_rst, plant_margins, RST, settling_time, step_metrics)
+from fsw_force_controller.design import DesignResult, pi_as_rst, RST
 from fsw_force_controller.law import (
     controller_init, controller_step, ControllerParams, ControllerState)
 from fsw_force_controller.loop_model import (
     corners, discretize, LinearLoopSim, nominal, Plant)
+from fsw_force_controller.verify import plant_margins, settling_time, step_metrics
 
 Array = NDArray[np.float64]
 

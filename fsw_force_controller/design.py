@@ -17,14 +17,16 @@ with ``u`` the correction [m] and ``y`` the measured axial force [N], and
 - tracking independent of regulation: ``T = P / B(1)`` and the reference model
   ``y* = B_m/A_m r`` (second order from the settling time and overshoot of a reference step).
 
-The design is verified on the nominal model (every specification), at every corner of the
-uncertainty box (gain and phase margins, modulus margin, closed-loop stability) and in a
-seeded Monte Carlo over the box.
+The dominant pair is either the one that just meets the disturbance settling time or the
+fastest one that keeps every margin at every corner of the uncertainty box and the noise
+specification (:func:`regulation_frequency`). :func:`design` then verifies the controller
+(:mod:`fsw_force_controller.verify`) on the nominal model (every specification), at every
+corner of the box (gain and phase margins, modulus margin, closed-loop stability) and in a
+seeded Monte Carlo over the box. ``fsw-cell design`` prints and plots the result.
 """
 
 from __future__ import annotations
 
-import argparse
 from dataclasses import dataclass, field
 import functools
 import json
@@ -33,12 +35,13 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-from scipy import signal
+from numpy.typing import NDArray
 
 from fsw_force_controller.loop_model import (
-    corners, delay_cycles, DiscretePlant, discretize, draws, LinearLoopSim, LoopParams, nominal,
-    Plant, polyval_q)
+    DiscretePlant, discretize, LoopParams, nominal, Plant, polymul_q)
+from fsw_force_controller.verify import (
+    check_corners, check_spec, corner_fails, discretized_corners, freq_grid, Margins,
+    monte_carlo, noise_gain_db, plant_margins, step_metrics)
 from launch_scripts.common.paramspec import build, config_file, load_params_file, param, specs
 
 Array = NDArray[np.float64]
@@ -97,14 +100,6 @@ class DesignSpec:
 
 # ----------------------------------------------------------------------------- polynomials
 
-def polymul_q(*ps: ArrayLike) -> Array:
-    """Product of polynomials in q⁻¹ (coefficients lag 0 first)."""
-    out = np.array([1.0])
-    for p in ps:
-        out = np.convolve(out, np.asarray(p, dtype=np.float64))
-    return out
-
-
 def solve_bezout(A: Array, B: Array, P: Array) -> tuple[Array, Array]:
     """Solve ``A S + B R = P`` for the minimal-degree ``S`` (deg nB − 1), ``R`` (deg nA − 1).
 
@@ -144,57 +139,6 @@ def overshoot_damping(overshoot: float) -> float:
     return float(-lg / math.sqrt(math.pi ** 2 + lg * lg))
 
 
-# ----------------------------------------------------------------------------- margins
-
-@dataclass(frozen=True)
-class Margins:
-    """Stability margins of one open loop L(e^{jω})."""
-
-    gain_margin_db: float
-    phase_margin_deg: float
-    modulus_margin: float
-    crossover_hz: float
-    stable: bool
-    max_pole: float
-
-    def to_dict(self) -> dict[str, Any]:
-        return {k: (v if not isinstance(v, float) or math.isfinite(v) else str(v))
-                for k, v in self.__dict__.items()}
-
-
-def freq_grid(Ts: float, n: int = 3000) -> Array:
-    """Log-spaced frequencies [rad/s] from 0.01 rad/s to just below Nyquist."""
-    return np.asarray(np.logspace(-2, math.log10(math.pi / Ts * 0.9999), n), dtype=np.float64)
-
-
-def margins_of(L: NDArray[np.complex128], w: Array, char_poly: Array) -> Margins:
-    """Margins of the open-loop frequency response ``L`` on grid ``w``, stability from roots."""
-    mag = np.abs(L)
-    ph = np.unwrap(np.angle(L))
-    # Phase crossings of -180 deg + k 360 deg where the loop gain is below one.
-    k = np.floor((ph + math.pi) / (2 * math.pi))
-    ic = np.nonzero(k[:-1] != k[1:])[0]
-    mc = 0.5 * (mag[ic] + mag[ic + 1])
-    mc = mc[mc < 1.0]
-    gm = float(-20.0 * np.log10(np.max(np.maximum(mc, 1e-300)))) if len(mc) else math.inf
-    # Gain crossings: interpolate the phase, take the smallest margin.
-    ig = np.nonzero(((mag[:-1] - 1.0) * (mag[1:] - 1.0) <= 0.0) & (mag[:-1] != mag[1:]))[0]
-    pm, wc = math.inf, 0.0
-    if len(ig):
-        f = (1.0 - mag[ig]) / (mag[ig + 1] - mag[ig])
-        phc = ph[ig] + f * (ph[ig + 1] - ph[ig])
-        marg = np.degrees(np.mod(phc + math.pi, 2 * math.pi))
-        marg = np.where(marg <= 180.0, marg, marg - 360.0)
-        j = int(np.argmin(marg))
-        pm = float(marg[j])
-        wc = float(w[ig[j]] + f[j] * (w[ig[j] + 1] - w[ig[j]]))
-    poles = np.roots(char_poly) if len(char_poly) > 1 else np.array([0.0])
-    max_pole = float(np.max(np.abs(poles)))
-    return Margins(gain_margin_db=gm, phase_margin_deg=pm,
-                   modulus_margin=float(np.min(np.abs(1.0 + L))),
-                   crossover_hz=wc / (2 * math.pi), stable=max_pole < 1.0, max_pole=max_pole)
-
-
 # ----------------------------------------------------------------------------- controller
 
 @dataclass(frozen=True)
@@ -226,26 +170,7 @@ class RST:
                    Ts=float(d['Ts']))
 
 
-def open_loop(ctrl: RST, plant: DiscretePlant, w: Array) -> NDArray[np.complex128]:
-    """``L = q^-d B R / (A S)`` on ``w`` [rad/s]."""
-    z1 = np.exp(-1j * w * plant.Ts)
-    return np.asarray(polyval_q(plant.Bd, z1) * polyval_q(ctrl.R, z1)
-                      / (polyval_q(plant.A, z1) * polyval_q(ctrl.S, z1)))
-
-
-def char_poly(ctrl: RST, plant: DiscretePlant) -> Array:
-    """Closed-loop characteristic polynomial ``A S + q^-d B R``."""
-    a = np.convolve(plant.A, ctrl.S)
-    b = np.convolve(plant.Bd, ctrl.R)
-    n = max(len(a), len(b))
-    return np.asarray(np.pad(a, (0, n - len(a))) + np.pad(b, (0, n - len(b))), dtype=np.float64)
-
-
-def plant_margins(ctrl: RST, plant: DiscretePlant) -> Margins:
-    """Margins of ``ctrl`` on ``plant``."""
-    w = freq_grid(plant.Ts)
-    return margins_of(open_loop(ctrl, plant, w), w, char_poly(ctrl, plant))
-
+# ----------------------------------------------------------------------------- robust search
 
 def spec_regulation_frequency(spec: DesignSpec) -> float:
     """``ω_reg`` [rad/s] of the dominant regulation pair that just meets the disturbance
@@ -274,11 +199,6 @@ def robust_violations(spec: DesignSpec, loop: LoopParams, w_reg: float, *,
     if not noise <= spec.noise_gain_max_db:
         out.append(f'nominal noise gain {noise:.1f} dB > {spec.noise_gain_max_db} dB')
     return out
-
-
-def discretized_corners(loop: LoopParams, Ts: float) -> list[tuple[str, DiscretePlant]]:
-    """The corners of ``loop``'s box, labelled and discretised at ``Ts``."""
-    return [(c.label(), discretize(c, Ts)) for c in corners(loop)]
 
 
 def regulation_frequency(spec: DesignSpec, loop: LoopParams, *, rel_tol: float = 0.005
@@ -419,124 +339,7 @@ def ziegler_nichols_pi(plant: Plant, Ts: float) -> tuple[float, float, dict[str,
     return kp, ki, {'Ku': Ku, 'Pu': Pu}
 
 
-# ----------------------------------------------------------------------------- verification
-
-@dataclass
-class Response:
-    """Sampled closed-loop signals of one linear simulation."""
-
-    t: Array
-    y: Array
-    u: Array
-    r: Array
-
-
-def simulate_rst(ctrl: RST, plant: Plant, *, r: Array | None = None, w: Array | None = None,
-                 noise: Array | None = None, extra_delay_cycles: int = 0) -> Response:
-    """Simulate the unconstrained linear loop (deviations from the operating point).
-
-    ``r`` reference [N], ``w`` surface disturbance [m], ``noise`` measurement noise [N], all
-    sampled at ``ctrl.Ts`` with equal length.
-    """
-    n = len(next(a for a in (r, w, noise) if a is not None))
-    r = np.zeros(n) if r is None else r
-    w = np.zeros(n) if w is None else w
-    noise = np.zeros(n) if noise is None else noise
-    dp = discretize(plant, ctrl.Ts, extra_delay_cycles=extra_delay_cycles)
-    sim = LinearLoopSim(dp, discretize(plant, ctrl.Ts, disturbance=True))
-    ym = signal.lfilter(ctrl.Bm, ctrl.Am, r)
-    uh = np.zeros(len(ctrl.S))
-    yh = np.zeros(len(ctrl.R))
-    mh = np.zeros(len(ctrl.T))
-    ys, us = np.zeros(n), np.zeros(n)
-    y = 0.0
-    for k in range(n):
-        yh = np.roll(yh, 1)
-        yh[0] = y + noise[k]
-        mh = np.roll(mh, 1)
-        mh[0] = ym[k]
-        uh = np.roll(uh, 1)
-        uh[0] = 0.0
-        u = (ctrl.T @ mh - ctrl.R @ yh - ctrl.S @ uh) / ctrl.S[0]
-        uh[0] = u
-        ys[k], us[k] = y, u
-        y = sim.step(u, float(w[k]))
-    return Response(t=ctrl.Ts * np.arange(n, dtype=np.float64), y=ys, u=us, r=r)
-
-
-def settling_time(t: Array, y: Array, target: float, band: float) -> float:
-    """Last time ``|y − target| > band`` (0 if never)."""
-    out = np.nonzero(np.abs(y - target) > band)[0]
-    return 0.0 if len(out) == 0 else float(t[min(out[-1] + 1, len(t) - 1)])
-
-
-def closed_loop_tfs(ctrl: RST, plant: Plant, *, extra_delay_cycles: int = 0
-                    ) -> dict[str, tuple[Array, Array]]:
-    """Closed-loop transfers in q⁻¹ as ``(num, den)``.
-
-    Keys: ``ry`` reference → force, ``wy`` surface → force, ``nu`` sensor noise → correction.
-    """
-    dp = discretize(plant, ctrl.Ts, extra_delay_cycles=extra_delay_cycles)
-    dw = discretize(plant, ctrl.Ts, disturbance=True)
-    P = char_poly(ctrl, dp)
-    return {
-        'ry': (polymul_q(ctrl.Bm, dp.Bd, ctrl.T), polymul_q(ctrl.Am, P)),
-        'wy': (polymul_q(dw.B, dp.A, ctrl.S), polymul_q(dw.A, P)),
-        'nu': (-polymul_q(dp.A, ctrl.R), P),
-    }
-
-
-def noise_gain_db(ctrl: RST, plant: Plant, noise_frequency: float, *,
-                  tf: dict[str, tuple[Array, Array]] | None = None) -> float:
-    """Largest ``|U/N| k_s`` [dB] (sensor noise → correction, relative to the series
-    stiffness) at or above ``noise_frequency`` [Hz]."""
-    tf = tf or closed_loop_tfs(ctrl, plant)
-    wn = freq_grid(ctrl.Ts)
-    z1 = np.exp(-1j * wn * ctrl.Ts)
-    KS = polyval_q(tf['nu'][0], z1) / polyval_q(tf['nu'][1], z1)
-    hi = wn >= 2 * math.pi * noise_frequency
-    return 20.0 * math.log10(float(np.max(np.abs(KS[hi]))) * plant.k_series)
-
-
-def step_metrics(ctrl: RST, plant: Plant, spec: DesignSpec, *,
-                 extra_delay_cycles: int = 0) -> dict[str, float]:
-    """Reference step, surface step, surface ramp and noise metrics of the unconstrained linear
-    loop (an unstable loop gives ``inf`` everywhere)."""
-    Ts = ctrl.Ts
-    n = int(round(6.0 / Ts))
-    tf = closed_loop_tfs(ctrl, plant, extra_delay_cycles=extra_delay_cycles)
-    if np.max(np.abs(np.roots(tf['wy'][1]))) >= 1.0:
-        return {k: math.inf for k in ('settling_time', 'overshoot', 'disturbance_peak',
-                                      'disturbance_settling_time', 'disturbance_iae',
-                                      'ramp_error_final', 'noise_gain_db', 'divergence')}
-    t = Ts * np.arange(n, dtype=np.float64)
-    dr, w0, ks = 1000.0, 1.0e-3, plant.k_series
-    yr = signal.lfilter(*tf['ry'], np.full(n, dr))
-    yd = signal.lfilter(*tf['wy'], np.full(n, w0))
-    yramp = signal.lfilter(*tf['wy'], spec.ramp_test_rate * t)
-    return {
-        'settling_time': settling_time(t, yr, dr, 0.02 * dr),
-        'overshoot': max(0.0, float(np.max(yr) - dr) / dr),
-        'disturbance_peak': float(np.max(np.abs(yd))) / (ks * w0),
-        'disturbance_settling_time': settling_time(t, yd, 0.0, 0.05 * ks * w0),
-        'disturbance_iae': float(np.sum(np.abs(yd)) * Ts) / (ks * w0),
-        'ramp_error_final': abs(float(yramp[-1])) / (ks * spec.ramp_test_rate),
-        'noise_gain_db': noise_gain_db(ctrl, plant, spec.noise_frequency, tf=tf),
-        'divergence': float(np.max(np.abs(yd[-int(1.0 / Ts):]))) / (ks * w0),
-    }
-
-
-def check_spec(metrics: dict[str, float], spec: DesignSpec) -> dict[str, bool]:
-    """Which specifications ``metrics`` meets."""
-    return {
-        'settling_time': metrics['settling_time'] <= spec.settling_time,
-        'overshoot': metrics['overshoot'] <= spec.overshoot,
-        'disturbance_settling_time':
-            metrics['disturbance_settling_time'] <= spec.disturbance_settling_time,
-        'ramp_error_final': metrics['ramp_error_final'] <= spec.ramp_error_tol,
-        'noise_gain_db': metrics['noise_gain_db'] <= spec.noise_gain_max_db,
-    }
-
+# ----------------------------------------------------------------------------- design
 
 @dataclass
 class DesignResult:
@@ -586,20 +389,6 @@ class DesignResult:
         return json.dumps(self.to_dict(), indent=1)
 
 
-def corner_fails(m: Margins, spec: DesignSpec) -> list[str]:
-    """Margin requirements a corner misses (empty when it passes)."""
-    out = []
-    if not m.stable:
-        out.append(f'unstable (max |pole| {m.max_pole:.4f})')
-    if m.gain_margin_db < spec.gain_margin_min_db:
-        out.append(f'gain margin {m.gain_margin_db:.2f} dB < {spec.gain_margin_min_db} dB')
-    if m.phase_margin_deg < spec.phase_margin_min_deg:
-        out.append(f'phase margin {m.phase_margin_deg:.1f} deg < {spec.phase_margin_min_deg} deg')
-    if m.modulus_margin < spec.modulus_margin_min:
-        out.append(f'modulus margin {m.modulus_margin:.3f} < {spec.modulus_margin_min}')
-    return out
-
-
 def design(spec: DesignSpec, loop: LoopParams) -> DesignResult:
     """Compute the RST controller from ``spec`` for the nominal ``loop`` and verify it.
 
@@ -615,84 +404,13 @@ def design(spec: DesignSpec, loop: LoopParams) -> DesignResult:
     Ts = spec.rsi_period
     nom_m = plant_margins(rst, discretize(nom, Ts))
     metrics = step_metrics(rst, nom, spec)
-    labels, cms, failing = [], [], []
-    for c in corners(loop):
-        m = plant_margins(rst, discretize(c, Ts))
-        labels.append(c.label())
-        cms.append(m)
-        why = corner_fails(m, spec)
-        if why:
-            failing.append(f'{c.label()}: ' + '; '.join(why))
-    gms, pms, mms, unstable, fail_mc = [], [], [], 0, 0
-    for p in draws(loop, spec.monte_carlo_draws, spec.monte_carlo_seed):
-        m = plant_margins(rst, discretize(p, Ts))
-        unstable += 0 if m.stable else 1
-        fail_mc += 1 if corner_fails(m, spec) else 0
-        gms.append(m.gain_margin_db)
-        pms.append(m.phase_margin_deg)
-        mms.append(m.modulus_margin)
-    mc: dict[str, float] = {'draws': spec.monte_carlo_draws, 'seed': spec.monte_carlo_seed,
-                            'unstable': unstable, 'below_margin_spec': fail_mc}
-    if gms:
-        mc.update({'gain_margin_db_min': float(np.min(gms)),
-                   'gain_margin_db_p5': float(np.percentile(gms, 5)),
-                   'phase_margin_deg_min': float(np.min(pms)),
-                   'phase_margin_deg_p5': float(np.percentile(pms, 5)),
-                   'modulus_margin_min': float(np.min(mms))})
+    labels, cms, failing = check_corners(rst, spec, loop)
+    mc = monte_carlo(rst, spec, loop)
     kp, ki, zn = ziegler_nichols_pi(nom, Ts)
     return DesignResult(spec=spec, loop=loop, rst=rst, info=info, nominal_margins=nom_m,
                         nominal_metrics=metrics, spec_met=check_spec(metrics, spec),
                         corner_labels=labels, corner_margins=cms, failing_corners=failing,
                         monte_carlo=mc, pi_gains={'kp': kp, 'ki': ki, **zn})
-
-
-def plot_design(result: DesignResult, out_dir: str | Path) -> list[Path]:
-    """Write ``design_bode.png`` and ``design_step.png`` into ``out_dir`` (matplotlib Agg)."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    Ts = result.rst.Ts
-    w = freq_grid(Ts, 600)
-    f = w / (2 * math.pi)
-    fig, ax = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
-    for i, c in enumerate(corners(result.loop)):
-        L = open_loop(result.rst, discretize(c, Ts), w)
-        kw: dict[str, Any] = {'color': '0.7', 'lw': 0.6, 'label': 'corners' if i == 0 else None}
-        ax[0].semilogx(f, 20 * np.log10(np.abs(L)), **kw)
-        ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(L))), **kw)
-    L = open_loop(result.rst, discretize(nominal(result.loop), Ts), w)
-    ax[0].semilogx(f, 20 * np.log10(np.abs(L)), 'b', label='nominal')
-    ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(L))), 'b')
-    ax[0].axhline(0.0, color='k', lw=0.5)
-    ax[1].axhline(-180.0, color='k', lw=0.5)
-    ax[0].set_ylabel('|L| [dB]')
-    ax[1].set_ylabel('arg L [deg]')
-    ax[1].set_xlabel('f [Hz]')
-    ax[0].legend()
-    ax[0].set_title(f'open loop, RST at {Ts * 1e3:.0f} ms')
-    fig.tight_layout()
-    p1 = out / 'design_bode.png'
-    fig.savefig(p1, dpi=90)
-    plt.close(fig)
-    n = int(round(3.0 / Ts))
-    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for i, c in enumerate([nominal(result.loop)] + corners(result.loop)):
-        tf = closed_loop_tfs(result.rst, c)
-        t = np.arange(n) * Ts
-        kw = {'color': 'b', 'lw': 1.2} if i == 0 else {'color': '0.7', 'lw': 0.6}
-        ax[0].plot(t, signal.lfilter(*tf['ry'], np.full(n, 1000.0)), **kw)
-        ax[1].plot(t, signal.lfilter(*tf['wy'], np.full(n, 1.0)) / c.k_series, **kw)
-    ax[0].set_ylabel('force [N], 1 kN ref step')
-    ax[1].set_ylabel('force error / (k_s w0), 1 mm surface step')
-    ax[1].set_xlabel('t [s]')
-    fig.tight_layout()
-    p2 = out / 'design_step.png'
-    fig.savefig(p2, dpi=90)
-    plt.close(fig)
-    return [p1, p2]
 
 
 def spec_from_dir(config_dir: str | Path, overrides: dict[str, Any] | None = None
@@ -710,39 +428,7 @@ def default_config_dir() -> Path:
     return config_file('force_controller.yaml').parent
 
 
-def main_design(argv: Sequence[str] | None = None) -> int:
-    """``fsw-cell design``: compute, verify, print JSON, write plots. Returns 0 if all holds."""
-    ap = argparse.ArgumentParser(prog='fsw-cell design', description=__doc__.split('\n')[0])
-    ap.add_argument('--config-dir', default=None, help='folder with force_controller.yaml')
-    ap.add_argument('--period', type=float, default=None, help='RSI period [s] (0.004, 0.012)')
-    ap.add_argument('--out-dir', default=None, help='write design_bode.png, design_step.png, '
-                    'design.json here')
-    ap.add_argument('--params-file', action='append', default=[],
-                    help='extra params file(s) overriding force_controller.yaml, e.g. '
-                    'force_controller_12ms.yaml')
-    args = ap.parse_args(argv)
-    cfg = Path(args.config_dir) if args.config_dir else default_config_dir()
-    from fsw_force_controller.loop_model import loop_params_from_dir
-    over: dict[str, Any] = {}
-    for f in args.params_file:
-        over.update(load_params_file(f, 'force_controller'))
-    if args.period:
-        over['rsi_period'] = args.period
-    loop, notes = loop_params_from_dir(
-        cfg, {k: v for k, v in over.items() if k in specs(LoopParams)})
-    spec = spec_from_dir(cfg, {k: v for k, v in over.items() if k in specs(DesignSpec)})
-    res = design(spec, loop)
-    res.notes.extend(notes)
-    text = res.to_json()
-    print(text)
-    if args.out_dir:
-        plot_design(res, args.out_dir)
-        (Path(args.out_dir) / 'design.json').write_text(text)
-    return 0 if res.ok else 1
-
-
-__all__ = ['DesignSpec', 'DesignResult', 'RST', 'Margins', 'design', 'plot_design',
-           'main_design', 'rst_design', 'robust_rst', 'regulation_frequency',
-           'robust_violations', 'spec_regulation_frequency', 'ziegler_nichols_pi', 'pi_as_rst',
-           'simulate_rst', 'step_metrics', 'noise_gain_db', 'plant_margins', 'delay_cycles',
-           'closed_loop_tfs']
+__all__ = ['default_config_dir', 'design', 'DesignResult', 'DesignSpec', 'overshoot_damping',
+           'pi_as_rst', 'regulation_frequency', 'robust_rst', 'robust_violations', 'RST',
+           'rst_design', 'second_order_poles', 'solve_bezout', 'spec_from_dir',
+           'spec_regulation_frequency', 'ziegler_nichols_pi']

@@ -112,32 +112,45 @@ class ControllerOutputs:
                 'counters': dict(self.counters)}
 
 
-def law_rst(params: ControllerParams, design: DesignResult | RST | None) -> RST:
-    """The RST form of the selected law (PI written as RST; admittance: unused placeholder)."""
-    if design is None:
-        from fsw_force_controller.design import default_config_dir, design as run_design
-        from fsw_force_controller.design import spec_from_dir
-        from fsw_force_controller.loop_model import loop_params_from_dir
-        cfg = default_config_dir()
-        spec = spec_from_dir(cfg, {'monte_carlo_draws': 0})
-        design = run_design(spec, loop_params_from_dir(cfg)[0])
+def law_rst(params: ControllerParams, design: DesignResult | RST) -> RST:
+    """The RST form of the selected law (PI written as RST; admittance: unused placeholder).
+
+    Parameters
+    ----------
+    params : ControllerParams
+    design : DesignResult or RST
+        A design (``law='pi'`` takes its naive PI gains, the other laws its RST) or the RST
+        controller itself (used as is).
+
+    Raises
+    ------
+    TypeError
+        If ``design`` is neither a DesignResult nor an RST.
+    """
     if isinstance(design, RST):
         return design
+    if not isinstance(design, DesignResult):
+        raise TypeError(f'design = {design!r}; allowed: a DesignResult or an RST (the '
+                        'controller is never designed implicitly)')
     if params.law == 'pi':
         return pi_as_rst(design.pi_gains['kp'], design.pi_gains['ki'], design.rst.Ts)
     return design.rst
 
 
-def controller_init(params: ControllerParams, design: DesignResult | RST | None = None
-                    ) -> ControllerState:
+def controller_init(params: ControllerParams, design: DesignResult | RST) -> ControllerState:
     """Initial state: idle, zero correction, reference target ``params.force_reference``.
 
     Parameters
     ----------
     params : ControllerParams
-    design : DesignResult or RST, optional
-        The designed controller (``law='pi'`` takes the naive PI gains of the DesignResult). When
-        omitted, the design is computed from the installed ``force_controller.yaml``.
+    design : DesignResult or RST
+        The designed controller (``law='pi'`` takes the naive PI gains of the DesignResult);
+        the node computes it at start-up with :func:`runtime_rst`.
+
+    Raises
+    ------
+    TypeError
+        If ``design`` is neither a DesignResult nor an RST.
     """
     rst = law_rst(params, design)
     return ControllerState(rst=rst, target=params.force_reference,

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from launch_scripts.common.paramspec import build, load_params_file, param, specs
@@ -204,6 +204,14 @@ def polyval_q(p: Array, z1: NDArray[np.complex128]) -> NDArray[np.complex128]:
     out = np.zeros_like(z1, dtype=np.complex128)
     for c in p[::-1]:
         out = out * z1 + c
+    return out
+
+
+def polymul_q(*ps: ArrayLike) -> Array:
+    """Product of polynomials in q⁻¹ (coefficients lag 0 first)."""
+    out = np.array([1.0])
+    for p in ps:
+        out = np.convolve(out, np.asarray(p, dtype=np.float64))
     return out
 
 

@@ -14,12 +14,13 @@ from scipy import signal
 
 from fsw_force_controller.baselines import compare_laws, is_settled_and_quiet, run_law
 from fsw_force_controller.design import (
-    closed_loop_tfs, design, DesignSpec, plot_design, regulation_frequency, robust_violations,
-    simulate_rst, solve_bezout, spec_from_dir, spec_regulation_frequency)
+    design, DesignSpec, regulation_frequency, robust_violations, solve_bezout, spec_from_dir,
+    spec_regulation_frequency)
 from fsw_force_controller.law import (
     controller_init, controller_reset, controller_step, ControllerParams)
 from fsw_force_controller.loop_model import (
     corners, discretize, LinearLoopSim, loop_params_from_dir, LoopParams, nominal, scaled)
+from fsw_force_controller.verify import closed_loop_tfs, plot_design, simulate_rst
 from launch_scripts.common.paramspec import build, load_params_file, specs
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -37,6 +38,7 @@ def _wrench(F_axial):
 
 def test_core_modules_do_not_import_rclpy():
     code = ('import sys; import fsw_force_controller.law, fsw_force_controller.design, '
+            'fsw_force_controller.verify, '
             'fsw_force_controller.identify, fsw_force_controller.baselines, '
             'fsw_force_controller.loop_model; print("rclpy" in sys.modules)')
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
@@ -170,6 +172,35 @@ def test_twelve_ms_option_meets_the_margins_with_its_config():
     res = design(spec, loop_params_from_dir(CONFIG)[0])
     assert spec.rsi_period == 0.012
     assert res.failing_corners == [] and all(res.spec_met.values())
+
+
+def test_design_cli_writes_and_prints_the_design_of_its_params_files(tmp_path, capsys):
+    from fsw_force_controller.design import RST
+    from launch_scripts.app.design_cli import main_design
+    few = tmp_path / 'few_draws.yaml'
+    few.write_text('force_controller:\n  ros__parameters:\n    monte_carlo_draws: 20\n')
+    out = tmp_path / 'out'
+    rc = main_design(['--config-dir', str(CONFIG), '--params-file',
+                      str(CONFIG / 'force_controller_12ms.yaml'), '--params-file', str(few),
+                      '--out-dir', str(out)])
+    d = json.loads((out / 'design.json').read_text())
+    assert json.loads(capsys.readouterr().out) == d
+    assert d['ok'] is True and rc == 0
+    assert d['rsi_period'] == 0.012 and d['monte_carlo']['draws'] == 20
+    assert sorted(p.name for p in out.iterdir()) == ['design.json', 'design_bode.png',
+                                                     'design_step.png']
+    # The same controller as the design of the merged files computed here.
+    ov = load_params_file(CONFIG / 'force_controller_12ms.yaml', 'force_controller')
+    loop, notes = loop_params_from_dir(CONFIG)
+    ref = design(spec_from_dir(CONFIG, {**ov, 'monte_carlo_draws': 20}), loop)
+    rst = RST.from_dict(d['rst'])
+    assert all(np.array_equal(getattr(rst, k), getattr(ref.rst, k)) for k in 'RST')
+    assert d['notes'] == notes and d['failing_corners'] == ref.failing_corners == []
+
+
+def test_controller_init_without_a_design_is_refused_instead_of_designing_one():
+    with pytest.raises(TypeError, match='design = None; allowed: a DesignResult or an RST'):
+        controller_init(ControllerParams(), None)
 
 
 def test_result_json_and_plots_are_written(result, tmp_path):

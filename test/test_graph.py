@@ -70,8 +70,8 @@ def test_a_node_added_to_the_graph_runs_in_direct_and_lockstep_with_identical_ba
     run_direct(sc, tmp_path / 'direct' / 'bag', progress=False)
     (tmp_path / 'lockstep').mkdir()
     run_lockstep(sc, tmp_path / 'lockstep', progress=False)
-    direct, lockstep = _messages(tmp_path / 'direct' / 'bag'), _messages(tmp_path / 'lockstep' /
-                                                                          'bag')
+    direct = _messages(tmp_path / 'direct' / 'bag')
+    lockstep = _messages(tmp_path / 'lockstep' / 'bag')
     assert set(direct) == set(lockstep)
     assert ECHO_TOPIC.name in direct and len(direct) >= 18
     for topic in direct:

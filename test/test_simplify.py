@@ -17,6 +17,7 @@ import pytest
 from fsw_robot_sim import description, kinematics, plant, simplify, symbolic
 from fsw_robot_sim import trajectory as tg
 from fsw_robot_sim.program import load_program
+from launch_scripts.app import simplify_cli
 from launch_scripts.common.paramspec import build, build_many, load_params_file, specs
 from launch_scripts.graph.scenario import load_scenario
 
@@ -35,7 +36,7 @@ def model():
 
 @pytest.fixture(scope='module')
 def trajs(robot):
-    return {tr.name: tr for tr in simplify.scenario_trajectories(robot)}
+    return {tr.name: tr for tr in simplify_cli.scenario_trajectories(robot)}
 
 
 def _domain(trajs, name):
@@ -117,8 +118,9 @@ def test_velocity_is_the_rate_of_the_setpoints_and_acceleration_matches_the_ptp_
     assert np.quantile(err, 0.99) < 1e-6 * np.abs(tr.v).max()
     # On the approach PTP the profile gives q'' = (q1 - q0) u''; compare away from its corners.
     sc = load_scenario('linear_weld')
-    tp, _ = build_many((tg.TrajectoryParams, tg.TrajectoryNodeParams),
-                       sc.params['trajectory_generator'])
+    _, tp, _ = build_many(sc.graph.node('trajectory_generator').param_classes(),
+                          sc.params['trajectory_generator'])
+    assert isinstance(tp, tg.TrajectoryParams)
     planned = tg.check_program(robot, load_program(sc.program), tp, np.array(INITIAL_Q))
     seg = planned.segments[0]
     assert seg.kind == 'joint' and seg.label == 'approach'
@@ -272,7 +274,7 @@ def test_bad_domain_subdivision_and_inputs_are_refused_with_their_values(robot, 
         simplify.program_trajectory(robot, None, None, z, name='x', traverse=1.5)
     with pytest.raises(ValueError, match=r"trajectories \['x'\]; allowed: must include"):
         simplify.report(robot, simplify.SimplifyParams(), 'workspace', None,
-                        trajectories=[replace(simplify.scenario_trajectory(
+                        trajectories=[replace(simplify_cli.scenario_trajectory(
                             robot, 'identification'), name='x')])
 
 
@@ -284,9 +286,9 @@ def test_config_keys_equal_the_dataclass_fields_and_values_are_in_range():
 
 def test_cli_reports_the_three_trajectories_and_says_the_weld_model_is_indefinite(
         robot, trajs, tmp_path, capsys):
-    rc = simplify.simplify_main(['--domain', 'linear_weld', '--out', str(tmp_path),
-                                 '--kt-grid', '0.01,0.1', '--kp-grid', '0.05',
-                                 '--n-check', '1000'])
+    rc = simplify_cli.simplify_main(['--domain', 'linear_weld', '--out', str(tmp_path),
+                                     '--kt-grid', '0.01,0.1', '--kp-grid', '0.05',
+                                     '--n-check', '1000'])
     assert rc == 0
     cap = capsys.readouterr()
     summary = json.loads(cap.out.strip().splitlines()[-1])
@@ -314,7 +316,7 @@ def test_cli_reports_the_three_trajectories_and_says_the_weld_model_is_indefinit
 
 def test_cli_refuses_a_bad_grid_naming_the_value(capsys):
     with pytest.raises(SystemExit):
-        simplify.simplify_main(['--kt-grid', '0.1,2'])
+        simplify_cli.simplify_main(['--kt-grid', '0.1,2'])
     assert "'0.1,2'; allowed: comma-separated numbers in [0, 1]" in capsys.readouterr().err
 
 

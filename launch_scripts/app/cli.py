@@ -85,13 +85,13 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _cmd_design(args: argparse.Namespace) -> int:
-    from fsw_force_controller import design
-    return int(design.main_design(args.rest) or 0)
+    from launch_scripts.app.design_cli import main_design
+    return int(main_design(args.rest) or 0)
 
 
 def _cmd_simplify(args: argparse.Namespace) -> int:
-    from fsw_robot_sim import simplify
-    return int(simplify.simplify_main(args.rest) or 0)
+    from launch_scripts.app.simplify_cli import simplify_main
+    return int(simplify_main(args.rest) or 0)
 
 
 def build_parser() -> argparse.ArgumentParser:
