@@ -3,10 +3,11 @@ packages use only the common layer of launch_scripts.
 
 The set of non-core modules is the one setup.cfg type-checks without the strict flags (the
 modules that touch rclpy), so the two checks cannot drift apart; a new core module joins this
-test by existing. The layer rule (the modules of fsw_robot_sim, fsw_process_model, fsw_force_controller and launch_scripts.common may import
-``launch_scripts.common.*`` but never ``launch_scripts.graph``, ``.ros``, ``.bags`` or ``.app``)
-is checked twice: on every import statement of the module's source, those inside functions
-included, and on what importing the module actually loads.
+test by existing. The layer rule (the modules of fsw_robot_sim, fsw_process_model,
+fsw_force_controller and launch_scripts.common may import ``launch_scripts.common.*`` but never
+``launch_scripts.graph``, ``.ros``, ``.bags`` or ``.app``) is checked twice: on every import
+statement of the module's source, those inside functions included, and on what importing the
+module actually loads.
 """
 
 from __future__ import annotations
