@@ -36,6 +36,12 @@ trajectory_generator:
     fourier_check_dt: 0.002
     # extra dead time of the RSI correction in command cycles (FIFO of received corrections; 0 = none) [1] int [0, 5] [1] [est: robustness test of one extra RSI cycle, issue 6]
     correction_delay_cycles: 0
+    # bound of the deflection compensation per tool axis [x, y] [m] float[] [0, 0.05] 2 elements [m] [est: 2.7x the largest in-plane deflection of the weld posture (1.5 mm gravity sag), below the RSI x-y bound]
+    compensation_max: [0.004, 0.004]
+    # bound of the deflection compensation rate per tool axis [x, y] [m/s] float[] [0, 1] 2 elements [m/s] [est: 3x the deflection change at the weld start (0.5 mm in 0.3 s), below the RSI x-y rate bound]
+    compensation_rate_max: [0.005, 0.005]
+    # without a new compensation for this long its target is set to 0 (reached at the rate bound; 0: held for ever, as the RSI correction) [s] float [0, 10] [s] [est: 25 RSI cycles of a 4 ms stream]
+    compensation_timeout: 0.1
     # weld program file; a relative path is resolved against the package config/programs [] str any value [est: default scenario of make run]
     program: linear_weld.yaml
     # start the program without the start service [] bool any value [est: scenario runs start at once]

@@ -15,6 +15,8 @@ File format (one file describes a whole weld)::
       - LIN: {pos: {x: 1800, y: -150, z: 801, a: 0, b: 0, c: 180}, vel: 0.1, acc: 0.5}
       - LIN: {pos: {...}, vel_mm_min: 500, label: weld}
       - CIRC: {aux: {x: 1900, y: 0, z: 794}, pos: {...}, vel_mm_min: 500}
+      - LIN: {pos: {...}, vel_mm_min: 500,        # pre-deformed path (fsw-cell compensate)
+              offset: {u: [0, 0.5, 1], x: [0.2, 0.6, 0.7], y: [0, -0.1, 0]}}
       - WAIT: {time: 3.0}
       - SET: {spindle: 1500, force_reference: 7000, force_control: true}
       - FOURIER: {center: [...], period: 10, cycles: 1, a: [[...] x6], b: [[...] x6]}
@@ -27,6 +29,15 @@ PTP ``vel`` and ``acc`` are in % of the axis maxima in both; ``approx: true`` (K
 blends a PTP into the next PTP where the joint limits allow (else it stops exactly).
 ``force_reference`` is in N in both. ``s``/``t`` are KUKA's Status and Turn words (PTP only,
 as in KRL).
+
+``offset`` (LIN, CIRC) pre-deforms the path: a TCP offset in the tool x-y plane (``x``, ``y``:
+lengths, perpendicular to the spindle; the axis itself belongs to the force controller) at
+stations ``u`` along the motion (fraction of its path length, 0 … 1, increasing, first 0 and
+last 1), interpolated by a cubic spline. The commanded TCP is ``p_prog + R_WT_prog [x, y, 0]``;
+the programmed path (``p_prog``) stays the nominal one. The offset is continuous through the
+program: a motion with an offset starts at the offset the previous one ended with, hold motions
+(WAIT, SET) keep it, and PTP, FOURIER and the program end need it back at 0 (the generator's
+check refuses a jump).
 
 Poses are given in the program base and stored in world. A FOURIER excitation moves each KUKA
 axis as ``A_j(t) = center_j + Σ_l a_jl/(lω) sin(lωt) − b_jl/(lω) cos(lωt)``, ``ω = 2π/period``
@@ -57,14 +68,16 @@ UNITS = ('kuka', 'si')
 _COMMON = {'label'}
 _KEYS = {
     'PTP': {'axes', 'q', 'pos', 'vel', 'acc', 'approx'},
-    'LIN': {'pos', 'vel', 'vel_mm_min', 'acc'},
-    'CIRC': {'aux', 'pos', 'vel', 'vel_mm_min', 'acc'},
+    'LIN': {'pos', 'vel', 'vel_mm_min', 'acc', 'offset'},
+    'CIRC': {'aux', 'pos', 'vel', 'vel_mm_min', 'acc', 'offset'},
     'WAIT': {'time'},
     'SET': {'spindle', 'force_reference', 'force_control'},
     'FOURIER': {'center', 'period', 'cycles', 'a', 'b', 'vel'},
 }
 _POSE_KEYS = ('x', 'y', 'z', 'a', 'b', 'c')
 _RPM = 2.0 * math.pi / 60.0
+#: Largest pre-deformation offset accepted [m]: ten times the deflection of the weld posture.
+OFFSET_MAX = 0.02
 
 
 @dataclass(frozen=True)
@@ -126,6 +139,9 @@ class Motion:
         ``(center (6,), period, cycles, a (6, n), b (6, n))`` in KUKA axes [rad, s, 1, rad/s].
     approx : bool
         PTP approximate positioning into the next PTP (``C_PTP``).
+    offset : tuple or None
+        LIN/CIRC pre-deformation ``(u (n,), xy (n, 2))``: stations [1] and tool-frame x-y TCP
+        offsets [m] (module docstring).
     """
 
     index: int
@@ -143,6 +159,7 @@ class Motion:
     events: Events = Events()
     fourier: tuple[Array, float, int, Array, Array] | None = None
     approx: bool = False
+    offset: tuple[Array, Array] | None = None
 
     @property
     def name(self) -> str:
@@ -237,6 +254,28 @@ def _frame(where: str, value: Any, u: _Units) -> Array:
     return frames.transform(R, p)
 
 
+def _offset(where: str, value: Any, u: _Units) -> tuple[Array, Array]:
+    """``(stations (n,), xy (n, 2) [m])`` of an ``offset`` mapping (module docstring)."""
+    if not isinstance(value, Mapping) or set(value) != {'u', 'x', 'y'}:
+        raise ProgramError(f'{where}: offset must be a mapping with keys u, x, y (stations and '
+                           'tool-frame x-y offsets)')
+    n = len(value['u']) if isinstance(value['u'], (list, tuple)) else 0
+    if n < 2:
+        raise ProgramError(f"{where}: offset.u = {value['u']!r} must be a list of at least 2 "
+                           'stations')
+    st = _vector(where, 'offset.u', value['u'], n, 1.0)
+    if st[0] != 0.0 or st[-1] != 1.0 or np.any(np.diff(st) <= 0.0):
+        raise ProgramError(f'{where}: offset.u = {st.tolist()} must increase strictly from 0 '
+                           'to 1')
+    lim = OFFSET_MAX / u.length
+    xy = np.column_stack([_vector(where, f'offset.{k}', value[k], n, u.length) for k in 'xy'])
+    if np.max(np.abs(xy)) > OFFSET_MAX:
+        k = 'xy'[int(np.argmax(np.max(np.abs(xy), axis=0)))]
+        raise ProgramError(f'{where}: offset.{k} reaches {np.max(np.abs(xy)) / u.length:g}; '
+                           f'allowed [-{lim:g}, {lim:g}]')
+    return st, xy
+
+
 def _motion(index: int, entry: Any, u: _Units, X_WP: Array) -> Motion:
     if not isinstance(entry, Mapping) or len(entry) != 1:
         raise ProgramError(f'motion {index}: must be a one-key mapping like "PTP: {{...}}", '
@@ -300,6 +339,8 @@ def _motion(index: int, entry: Any, u: _Units, X_WP: Array) -> Motion:
                              lo_open=True) / 60_000.0
         if 'acc' in body:
             kw['acc'] = _num(where, 'acc [m/s^2]', body['acc'], lo=0.0, lo_open=True)
+        if 'offset' in body:
+            kw['offset'] = _offset(where, body['offset'], u)
     elif kind == 'WAIT':
         kw['time'] = _num(where, 'time [s]', body.get('time'), lo=0.0)
     elif kind == 'SET':

@@ -36,6 +36,15 @@ With ``correction_delay_cycles = n > 0`` the target is delayed by ``n`` command 
 newest correction seen at each cycle boundary enters a FIFO and the one seen ``n`` boundaries
 earlier is applied (zeros before that), an extra dead time for robustness tests.
 
+Deflection compensation: two more tool-frame offsets add to the RSI correction. A LIN/CIRC
+``offset`` of the program (the offline pre-deformation, ``fsw-cell compensate``) is a cubic
+spline ``o(u)`` in the tool x-y plane along the motion (held through WAIT/SET), and
+``compensation_T`` is the online compensator's x-y correction, limited like the RSI
+correction (``compensation_max``, ``compensation_rate_max``; held without a new value, set to 0
+after ``compensation_timeout``). The commanded TCP is ``p_WT_prog + R_WT_prog (c_T + o +
+[k_x, k_y, 0])``; ``p_WT_prog`` stays the nominal path. With neither, the arithmetic is the
+RSI-only one, bit for bit.
+
 Joint setpoints come from the closed-form IGM nearest to the previous setpoint (configuration
 continuity); the velocity feedforward is ``J⁻¹ V_WT_cmd`` with the programmed twist plus the
 correction's (offset point and rate) contribution.
@@ -45,7 +54,8 @@ Pure core: no rclpy, no clocks; time enters as ``t`` [s].
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import bisect
+from dataclasses import dataclass, field, replace
 import math
 from typing import Any
 
@@ -119,6 +129,21 @@ class TrajectoryParams:
                                          'cycles (FIFO of received corrections; 0 = none)',
                                          source='[est: robustness test of one extra RSI cycle, '
                                          'issue 6]')
+    compensation_max: tuple[float, ...] = param(
+        (0.004, 0.004), unit='m', lo=0.0, hi=0.05,
+        desc='bound of the deflection compensation per tool axis [x, y]',
+        source='[est: 2.7x the largest in-plane deflection of the weld posture (1.5 mm gravity '
+        'sag), below the RSI x-y bound]')
+    compensation_rate_max: tuple[float, ...] = param(
+        (0.005, 0.005), unit='m/s', lo=0.0, hi=1.0,
+        desc='bound of the deflection compensation rate per tool axis [x, y]',
+        source='[est: 3x the deflection change at the weld start (0.5 mm in 0.3 s), below the '
+        'RSI x-y rate bound]')
+    compensation_timeout: float = param(0.1, unit='s', lo=0.0, hi=10.0,
+                                        desc='without a new compensation for this long its '
+                                        'target is set to 0 (reached at the rate bound; 0: '
+                                        'held for ever, as the RSI correction)',
+                                        source='[est: 25 RSI cycles of a 4 ms stream]')
 
 
 @dataclass(frozen=True)
@@ -305,6 +330,52 @@ class Fourier:
         return pos, vel, acc
 
 
+@dataclass(frozen=True, eq=False)
+class OffsetPath:
+    """Tool-frame x-y pre-deformation along a motion: cubic spline through stations.
+
+    Not-a-knot cubic through ``(u_i, xy_i)`` (a line for two stations), stored per interval
+    as plain-float coefficients of ``Σ_k c_k (u − u_i)^k`` for cheap evaluation.
+
+    Attributes
+    ----------
+    u : tuple of float
+        Stations [1], increasing from 0 to 1.
+    coef : tuple
+        Per interval ``(cx0, cx1, cx2, cx3, cy0, cy1, cy2, cy3)``.
+    """
+
+    u: tuple[float, ...]
+    coef: tuple[tuple[float, ...], ...]
+    ends: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+
+    @staticmethod
+    def make(u: Array, xy: Array) -> 'OffsetPath':
+        """Spline through stations ``u`` (n,) and offsets ``xy`` (n, 2) [m]."""
+        from scipy.interpolate import CubicSpline
+        cs = CubicSpline(np.asarray(u, dtype=np.float64), np.asarray(xy, dtype=np.float64),
+                         axis=0, bc_type='not-a-knot')
+        c = cs.c  # (4, n - 1, 2), highest power first
+        coef = tuple(tuple(float(c[3 - k, i, j]) for j in range(2) for k in range(4))
+                     for i in range(c.shape[1]))
+        ends = ((float(xy[0][0]), float(xy[0][1])), (float(xy[-1][0]), float(xy[-1][1])))
+        return OffsetPath(u=tuple(float(x) for x in u), coef=coef, ends=ends)
+
+    def __call__(self, u: float) -> tuple[Array, Array]:
+        """``(o (3,), do/du (3,))`` at ``u`` (clamped to [0, 1]); z components 0."""
+        uu = min(max(u, 0.0), 1.0)
+        i = min(max(bisect.bisect_right(self.u, uu) - 1, 0), len(self.coef) - 1)
+        h = uu - self.u[i]
+        x0, x1, x2, x3, y0, y1, y2, y3 = self.coef[i]
+        d = np.array((x1 + h * (2.0 * x2 + 3.0 * h * x3), y1 + h * (2.0 * y2 + 3.0 * h * y3),
+                      0.0))
+        if uu in (0.0, 1.0):  # the end stations exactly (continuity checks compare them)
+            e = self.ends[int(uu)]
+            return np.array((e[0], e[1], 0.0)), d
+        return (np.array((x0 + h * (x1 + h * (x2 + h * x3)), y0 + h * (y1 + h * (y2 + h * y3)),
+                          0.0)), d)
+
+
 # ---------------------------------------------------------------------------------------------
 # Planned program
 
@@ -341,6 +412,11 @@ class Segment:
         Tool pose of a hold segment.
     blend : Segment or None
         PTP this one is superposed on while it decelerates (approximate positioning).
+    offset : OffsetPath or None
+        Pre-deformation along a cart segment (tool x-y).
+    offset_hold : ndarray (3,) or None
+        Pre-deformation held by a hold segment [m, tool frame]; ``X_hold`` is then the
+        nominal pose and ``q1`` the commanded (offset) configuration.
     """
 
     index: int
@@ -359,6 +435,8 @@ class Segment:
     a_ratio: float = 0.0
     X_hold: Array | None = None
     blend: 'Segment | None' = None
+    offset: OffsetPath | None = None
+    offset_hold: Array | None = None
 
     @property
     def blended(self) -> bool:
@@ -418,7 +496,8 @@ def _ptp_segment(km: kin.KinematicModel, params: TrajectoryParams, motion: Motio
 
 
 def _cart_segment(km: kin.KinematicModel, params: TrajectoryParams, motion: Motion, idx: int,
-                  t0: float, q0: Array, path: LinePath | CirclePath, force_on: bool) -> Segment:
+                  t0: float, q0: Array, path: LinePath | CirclePath, force_on: bool,
+                  offset: OffsetPath | None = None) -> Segment:
     assert motion.vel is not None
     if motion.vel > params.cart_vel_max:
         raise ProgramError(f'infeasible velocity: vel = {motion.vel:g} m/s exceeds '
@@ -426,6 +505,8 @@ def _cart_segment(km: kin.KinematicModel, params: TrajectoryParams, motion: Moti
     acc = params.cart_acc_default if motion.acc is None else motion.acc
     L, th = path.length, path.angle
     if L < 1e-9 and th < 1e-9:
+        if offset is not None:
+            raise ProgramError('an offset needs a motion with a path (this one does not move)')
         return Segment(index=idx, motion=motion, kind='hold', t0=t0, duration=0.0, q0=q0,
                        q1=q0, X_hold=kin.fk(km, q0))
     V = min(motion.vel / L if L > 0 else math.inf, params.ori_vel_max / th if th > 0 else math.inf)
@@ -436,6 +517,8 @@ def _cart_segment(km: kin.KinematicModel, params: TrajectoryParams, motion: Moti
     q = q0
     for k, u in enumerate(us):
         p, R = path.pose(float(u))
+        if offset is not None:
+            p = p + R @ offset(float(u))[0]
         X = frames.transform(R, p)
         try:
             q_new = kin.ik(km, X, q_seed=q)
@@ -471,7 +554,7 @@ def _cart_segment(km: kin.KinematicModel, params: TrajectoryParams, motion: Moti
                                '% of the programmed welding speed while force control is on')
         prof = Profile.make(prof.V * s, prof.A * s * s)
     return Segment(index=idx, motion=motion, kind='cart', t0=t0, duration=prof.T, q0=q0,
-                   q1=qs[-1], profile=prof, path=path, slowdown=s,
+                   q1=qs[-1], profile=prof, path=path, slowdown=s, offset=offset,
                    v_ratio=float(np.max(d1 * prof.V / km.v_max)),
                    a_ratio=float(np.max((d2 * prof.V ** 2 + d1 * prof.A) / km.a_max)))
 
@@ -556,10 +639,14 @@ def check_program(robot: Any, program: Program, params: TrajectoryParams,
     t = 0.0
     force_on = False
     q_begin = q
+    o_cur: Array | None = None  # pre-deformation offset at the current point (None: zero)
     for m in program.motions:
         try:
             new: list[Segment] = []
             idx = len(segs)
+            if o_cur is not None and m.kind in ('PTP', 'FOURIER'):
+                raise ProgramError(f'starts while the path offset is {_mm(o_cur)} mm; the '
+                                   'LIN/CIRC before it must end its offset at 0')
             if m.kind == 'PTP':
                 assert m.vel is not None
                 if m.axes is not None:
@@ -581,7 +668,7 @@ def check_program(robot: Any, program: Program, params: TrajectoryParams,
                 new.append(seg)
             elif m.kind in ('LIN', 'CIRC'):
                 assert m.X_WT is not None
-                X0 = kin.fk(km, q)
+                X0 = _nominal(kin.fk(km, q), o_cur)
                 try:
                     kin.ik(km, m.X_WT, q_seed=q)
                 except UnreachableError as exc:
@@ -591,10 +678,19 @@ def check_program(robot: Any, program: Program, params: TrajectoryParams,
                 else:
                     assert m.p_aux is not None
                     path = circle_path(X0, m.p_aux, m.X_WT)
-                new.append(_cart_segment(km, params, m, idx, t, q, path, force_on))
+                offset = None if m.offset is None else OffsetPath.make(*m.offset)
+                o0 = np.zeros(3) if offset is None else offset(0.0)[0]
+                o_prev = np.zeros(3) if o_cur is None else o_cur
+                if np.max(np.abs(o0 - o_prev)) > OFFSET_TOL:
+                    raise ProgramError(f'the path offset jumps from {_mm(o_prev)} mm (end of '
+                                       f'the previous motion) to {_mm(o0)} mm at its start')
+                new.append(_cart_segment(km, params, m, idx, t, q, path, force_on, offset))
+                o1 = None if offset is None else offset(1.0)[0]
+                o_cur = o1 if o1 is not None and np.any(o1 != 0.0) else None
             elif m.kind in ('WAIT', 'SET'):
                 new.append(Segment(index=idx, motion=m, kind='hold', t0=t, duration=m.time,
-                                   q0=q, q1=q, events=m.events, X_hold=kin.fk(km, q)))
+                                   q0=q, q1=q, events=m.events,
+                                   X_hold=_nominal(kin.fk(km, q), o_cur), offset_hold=o_cur))
                 if m.events.force_control is not None:
                     force_on = m.events.force_control
             else:
@@ -611,12 +707,38 @@ def check_program(robot: Any, program: Program, params: TrajectoryParams,
             segs.append(s)
             t = s.t0 + s.duration
             q = s.q1
+    if o_cur is not None:
+        raise ProgramError(f'{program.motions[-1].name}: the program ends with the path offset '
+                           f'{_mm(o_cur)} mm; the last LIN/CIRC with an offset must end it at 0')
     return PlannedProgram(program=program, km=km, segments=tuple(segs), duration=t,
                           q_start=q_begin, q_end=q)
 
 
+#: Largest jump of the path offset accepted between two motions [m].
+OFFSET_TOL = 1e-6
+
+
+def _mm(o: Array) -> list[float]:
+    return [round(float(x) * 1e3, 4) for x in o[:2]]
+
+
+def _nominal(X: Array, o_T: Array | None) -> Array:
+    """The nominal pose of a commanded one that carries the tool-frame offset ``o_T``."""
+    if o_T is None:
+        return X
+    out = X.copy()
+    out[:3, 3] -= X[:3, :3] @ o_T
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # Runtime
+
+
+_ZERO2 = np.zeros(2)
+_ZERO2.flags.writeable = False
+_ZERO3 = np.zeros(3)
+_ZERO3.flags.writeable = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -645,6 +767,11 @@ class TrajectoryState:
         Cycles at which the correction was clamped.
     c_fifo : tuple of ndarray (3,)
         Targets seen at the last ``correction_delay_cycles`` cycle boundaries, oldest first.
+    k_target, k_applied : ndarray (2,)
+        Newest deflection compensation received and the one applied at the last cycle [m,
+        tool x-y].
+    k_t_ns : int
+        Sim time [ns] of the newest compensation received (``-1``: none yet).
     """
 
     planned: PlannedProgram
@@ -659,6 +786,9 @@ class TrajectoryState:
     fired: int = 0
     n_saturated: int = 0
     c_fifo: tuple[Array, ...] = ()
+    k_target: Array = field(default_factory=lambda: _ZERO2)
+    k_applied: Array = field(default_factory=lambda: _ZERO2)
+    k_t_ns: int = -1
 
 
 @dataclass(frozen=True, eq=False)
@@ -689,6 +819,12 @@ class TrajectoryOutputs:
         The correction was clamped in value or rate at this cycle.
     following_error : float or None
         Largest |last setpoint − motor position| [rad] when ``q_motor`` was given.
+    offset_T : ndarray (3,) or None
+        Pre-deformation of the program applied [m, tool frame] (None: the motion has none).
+    compensation_T : ndarray (3,) or None
+        Deflection compensation applied [m, tool frame, z = 0] (None: none received yet).
+    compensation_saturated : bool
+        The compensation was clamped in value or rate at this cycle.
     """
 
     t: float
@@ -707,6 +843,9 @@ class TrajectoryOutputs:
     done: bool = False
     correction_saturated: bool = False
     following_error: float | None = None
+    offset_T: Array | None = None
+    compensation_T: Array | None = None
+    compensation_saturated: bool = False
 
 
 def command_period(params: TrajectoryParams) -> float:
@@ -789,8 +928,29 @@ def _limit_correction(params: TrajectoryParams, target: Array, applied: Array,
     return np.array(out), saturated
 
 
+def _limit_compensation(params: TrajectoryParams, state: TrajectoryState, t_ns: int,
+                        dt: float) -> tuple[Array, Array, bool]:
+    """Compensation target (zero after the timeout), clamped in value, then in rate:
+    ``(applied (2,), rate (2,), saturated)``."""
+    target = state.k_target
+    timeout = params.compensation_timeout
+    if timeout > 0.0 and state.k_t_ns >= 0 and (t_ns - state.k_t_ns) * 1e-9 > timeout + 1e-12:
+        target = _ZERO2
+    out = []
+    saturated = False
+    for c, a, cmax, rmax in zip(target.tolist(), state.k_applied.tolist(),
+                                params.compensation_max, params.compensation_rate_max):
+        v = min(max(c, -cmax), cmax)
+        w = min(max(v, a - rmax * dt), a + rmax * dt)
+        saturated = saturated or v != c or w != v
+        out.append(w)
+    k = np.array(out)
+    return k, (k - state.k_applied) / dt, saturated
+
+
 def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState, *,
-                    t: float, correction_T: Array | None, q_motor: Array | None
+                    t: float, correction_T: Array | None, q_motor: Array | None,
+                    compensation_T: Array | None = None
                     ) -> tuple[TrajectoryOutputs, TrajectoryState]:
     """Advance the generator to sim time ``t``; setpoints at the cycle boundaries.
 
@@ -808,6 +968,9 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
         Newest RSI correction [m, tool frame] (None: hold the last one).
     q_motor : ndarray (6,) or None
         Newest motor positions [rad, joint units] for the following-error report.
+    compensation_T : ndarray (2,) or (3,) or None
+        New deflection compensation [m, tool x-y; a third component must be 0] (None: no new
+        value; the last one is held until ``compensation_timeout``).
 
     Returns
     -------
@@ -817,7 +980,8 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
     Raises
     ------
     ValueError
-        On a non-finite ``t``, ``correction_T`` or ``q_motor``.
+        On a non-finite ``t``, ``correction_T``, ``compensation_T`` or ``q_motor``, or a
+        compensation along the tool axis.
     """
     if not math.isfinite(t):
         raise ValueError(f't = {t!r} must be finite')
@@ -830,12 +994,18 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
                              'finite values [m]')
         c_target = c
     t_ns = int(round(t * 1e9))
+    k_in: dict[str, Any] = {}
+    if compensation_T is not None:
+        k_in = {'k_target': _compensation(compensation_T), 'k_t_ns': t_ns}
     cyc_ns = int(round(command_period(params) * 1e9))
     next_ns = state.next_ns
     if next_ns < 0:
         next_ns = -(-t_ns // cyc_ns) * cyc_ns
     if t_ns < next_ns:
-        return TrajectoryOutputs(t=t), frozen_replace(state, c_target=c_target, next_ns=next_ns)
+        return TrajectoryOutputs(t=t), frozen_replace(state, c_target=c_target, next_ns=next_ns,
+                                                      **k_in)
+    if k_in:
+        state = frozen_replace(state, **k_in)
     dt = cyc_ns * 1e-9
     new_next = (t_ns // cyc_ns + 1) * cyc_ns
     follow = None
@@ -897,7 +1067,29 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
         p, R, V = X[:3, 3], X[:3, :3], np.zeros(6)
     else:
         q_prog, qd_prog, p, R, quat, V = _sample(planned, seg, tau - seg.t0)
-    moving_c = any(c_new.tolist()) or any(c_rate.tolist())
+    # Deflection compensation: the program's pre-deformation and the online compensation add
+    # to the RSI correction (c_cmd is c_new itself when there is neither).
+    o_T: Array | None = None
+    o_rate = _ZERO3
+    if seg is not None and not done:
+        if seg.offset is not None:
+            assert seg.profile is not None
+            u, ud, _ = seg.profile(tau - seg.t0)
+            o_T, do_du = seg.offset(u)
+            o_rate = do_du * ud
+        elif seg.offset_hold is not None:
+            o_T = seg.offset_hold
+    k_new, k_rate, k_sat = state.k_applied, _ZERO2, False
+    if state.k_t_ns >= 0:
+        k_new, k_rate, k_sat = _limit_compensation(params, state, t_ns, dt)
+    c_cmd, c_cmd_rate = c_new, c_rate
+    if o_T is not None or state.k_t_ns >= 0:
+        extra = np.array((k_new[0], k_new[1], 0.0))
+        extra_rate = np.array((k_rate[0], k_rate[1], 0.0)) + o_rate
+        if o_T is not None:
+            extra = extra + o_T
+        c_cmd, c_cmd_rate = c_new + extra, c_rate + extra_rate
+    moving_c = any(c_cmd.tolist()) or any(c_cmd_rate.tolist())
     if not moving_c:
         p_cmd = p
         if q_prog is not None:
@@ -906,7 +1098,7 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
             q_cmd = kin.ik(km, frames.transform(R, p), q_seed=state.q_last)
             v_cmd = kin.joint_velocity(km, q_cmd, V, damping=0.0, sigma_tol=0.0)
     else:
-        offset = R @ c_new
+        offset = R @ c_cmd
         p_cmd = p + offset
         if V.size == 0:  # joint-space segment with a correction: its programmed twist
             assert q_prog is not None and qd_prog is not None
@@ -916,7 +1108,7 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
         w = V[3:]
         wxo = np.array([w[1] * offset[2] - w[2] * offset[1], w[2] * offset[0] - w[0] * offset[2],
                         w[0] * offset[1] - w[1] * offset[0]])
-        V_cmd = np.concatenate([V[:3] + wxo + R @ c_rate, w])
+        V_cmd = np.concatenate([V[:3] + wxo + R @ c_cmd_rate, w])
         v_cmd = kin.joint_velocity(km, q_cmd, V_cmd, damping=0.0, sigma_tol=0.0)
     assert q_cmd is not None and v_cmd is not None
     if quat is None:
@@ -926,10 +1118,27 @@ def trajectory_step(robot: Any, params: TrajectoryParams, state: TrajectoryState
         'p_WT_prog': p, 'quat_WT_prog': quat, 'correction_T': c_new,
         'spindle_speed': ev_spindle, 'force_reference': ev_fref, 'force_control': ev_fc,
         'segment_index': seg_i, 'segment_label': seg.label if seg is not None else '',
-        'done': done, 'correction_saturated': saturated, 'following_error': follow})
+        'done': done, 'correction_saturated': saturated, 'following_error': follow,
+        'offset_T': o_T, 'compensation_saturated': k_sat,
+        'compensation_T': None if state.k_t_ns < 0 else np.array((k_new[0], k_new[1], 0.0))})
     new_state = frozen_new(TrajectoryState, {
         'planned': planned, 'started': state.started, 't_start_ns': t_start_ns,
         'next_ns': new_next, 'q_last': q_cmd, 'v_last': v_cmd, 'c_target': c_target,
         'c_applied': c_new, 'seg': max(seg_i, 0), 'fired': fired,
-        'n_saturated': state.n_saturated + int(saturated), 'c_fifo': fifo})
+        'n_saturated': state.n_saturated + int(saturated), 'c_fifo': fifo,
+        'k_target': state.k_target, 'k_applied': k_new, 'k_t_ns': state.k_t_ns})
     return out, new_state
+
+
+def _compensation(value: Any) -> Array:
+    """The tool x-y compensation (2,) [m] of an input of 2 values or 3 with z = 0."""
+    k = np.asarray(value, dtype=np.float64)
+    if k.shape not in ((2,), (3,)) or not all(map(math.isfinite, k.tolist())):
+        raise ValueError(f'compensation_T = {np.asarray(value).tolist()} must be 2 finite '
+                         'values [m] (tool x, y)')
+    if k.shape == (3,):
+        if k[2] != 0.0:
+            raise ValueError(f'compensation_T = {k.tolist()}: the z component must be 0 (the '
+                             'force controller owns the tool axis)')
+        k = k[:2].copy()
+    return k
