@@ -640,6 +640,7 @@ def check_program(robot: Any, program: Program, params: TrajectoryParams,
     force_on = False
     q_begin = q
     o_cur: Array | None = None  # pre-deformation offset at the current point (None: zero)
+    X_nom: Array | None = None  # nominal pose there when o_cur is set (else fk(q))
     for m in program.motions:
         try:
             new: list[Segment] = []
@@ -668,7 +669,7 @@ def check_program(robot: Any, program: Program, params: TrajectoryParams,
                 new.append(seg)
             elif m.kind in ('LIN', 'CIRC'):
                 assert m.X_WT is not None
-                X0 = _nominal(kin.fk(km, q), o_cur)
+                X0 = kin.fk(km, q) if X_nom is None else X_nom
                 try:
                     kin.ik(km, m.X_WT, q_seed=q)
                 except UnreachableError as exc:
@@ -684,13 +685,20 @@ def check_program(robot: Any, program: Program, params: TrajectoryParams,
                 if np.max(np.abs(o0 - o_prev)) > OFFSET_TOL:
                     raise ProgramError(f'the path offset jumps from {_mm(o_prev)} mm (end of '
                                        f'the previous motion) to {_mm(o0)} mm at its start')
-                new.append(_cart_segment(km, params, m, idx, t, q, path, force_on, offset))
+                seg = _cart_segment(km, params, m, idx, t, q, path, force_on, offset)
+                new.append(seg)
                 o1 = None if offset is None else offset(1.0)[0]
                 o_cur = o1 if o1 is not None and np.any(o1 != 0.0) else None
+                X_nom = None
+                if o_cur is not None:
+                    # The nominal end pose as the motion without offset ends (FK of its IK).
+                    p1, R1 = path.pose(1.0)
+                    X_nom = kin.fk(km, kin.ik(km, frames.transform(R1, p1), q_seed=seg.q1))
             elif m.kind in ('WAIT', 'SET'):
                 new.append(Segment(index=idx, motion=m, kind='hold', t0=t, duration=m.time,
                                    q0=q, q1=q, events=m.events,
-                                   X_hold=_nominal(kin.fk(km, q), o_cur), offset_hold=o_cur))
+                                   X_hold=kin.fk(km, q) if X_nom is None else X_nom,
+                                   offset_hold=o_cur))
                 if m.events.force_control is not None:
                     force_on = m.events.force_control
             else:
@@ -720,15 +728,6 @@ OFFSET_TOL = 1e-6
 
 def _mm(o: Array) -> list[float]:
     return [round(float(x) * 1e3, 4) for x in o[:2]]
-
-
-def _nominal(X: Array, o_T: Array | None) -> Array:
-    """The nominal pose of a commanded one that carries the tool-frame offset ``o_T``."""
-    if o_T is None:
-        return X
-    out = X.copy()
-    out[:3, 3] -= X[:3, :3] @ o_T
-    return out
 
 
 # ---------------------------------------------------------------------------------------------
