@@ -13,6 +13,7 @@
     fsw-cell design [--period 0.004|0.012] [--params-file F] [--out-dir DIR]
     fsw-cell simplify [--domain workspace|identification|linear_weld|circular_weld] [--kt X]
                       [--kp Y] [--out DIR]
+    fsw-cell compensate PROGRAM [--scenario NAME] [-o FILE] [-p node.param:=value] [--json]
 
 Errors the user can fix (a bad bag, an unknown scenario, a bad parameter) print one line naming
 what was wrong and exit with status 2.
@@ -94,6 +95,14 @@ def _cmd_simplify(args: argparse.Namespace) -> int:
     return int(simplify.simplify_main(args.rest) or 0)
 
 
+def _cmd_compensate(args: argparse.Namespace) -> int:
+    from launch_scripts.app.compensation import compensate_program, summary_json, summary_table
+    run = compensate_program(args.program, scenario=args.scenario, overrides=args.param,
+                             out=args.out)
+    print(json.dumps(summary_json(run), indent=2) if args.json else summary_table(run))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fsw-cell`` argument parser."""
     p = argparse.ArgumentParser(prog='fsw-cell', description='Robotic FSW cell simulator '
@@ -148,6 +157,18 @@ def build_parser() -> argparse.ArgumentParser:
                           help='interval-analysis simplification of the dynamics (options: '
                           '--domain, --kt, --kp, --n-sub, --no-further, --out; --help)')
     simp.set_defaults(func=_cmd_simplify, passthrough=True)
+
+    comp = sub.add_parser('compensate', help='offline deflection pre-compensation: write the '
+                          'program with its path pre-deformed against the predicted deflection')
+    comp.add_argument('program', help='program file, or its name in config/programs')
+    comp.add_argument('--scenario', default=None, help='scenario whose parameters the program '
+                      'runs with (default: the one with this program, else linear_weld)')
+    comp.add_argument('-o', '--out', default=None,
+                      help='file to write (default <program>_compensated.yaml here)')
+    comp.add_argument('-p', '--param', action='append', default=[],
+                      metavar='NODE.PARAM:=VALUE', help='parameter override')
+    comp.add_argument('--json', action='store_true', help='print the summary as JSON')
+    comp.set_defaults(func=_cmd_compensate)
     return p
 
 

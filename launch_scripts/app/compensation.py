@@ -1,0 +1,129 @@
+"""``fsw-cell compensate``: offline deflection pre-compensation of a weld program.
+
+Resolves the parameters of the run the program is meant for (a scenario's params files and
+overrides, then ``-p node.param:=value``), predicts the deflection along the program and writes
+the pre-deformed program (``fsw_robot_sim.compensate``) in the source file's format and units.
+The written file is what ``-p trajectory_generator.program:=FILE`` loads.
+
+Pure module (no rclpy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import yaml
+
+from fsw_process_model.params import ProcessParams
+from fsw_robot_sim.compensate import CompensationPlan, plan_compensation, PlannerParams
+from fsw_robot_sim.description import RobotParams
+from fsw_robot_sim.plant import PlantNodeParams, PlantParams
+from fsw_robot_sim.program import program_path
+from fsw_robot_sim.trajectory import TrajectoryNodeParams, TrajectoryParams
+from launch_scripts.common.paramspec import build_many, load_yaml
+from launch_scripts.graph.scenario import load_scenario, scenario_names
+
+_FIGURES = (('lateral_max', 'lateral max'), ('lateral_rms', 'lateral RMS'),
+            ('vertical_max', 'vertical max'), ('vertical_rms', 'vertical RMS'))
+
+
+@dataclass(frozen=True)
+class CompensationRun:
+    """What ``fsw-cell compensate`` did: the plan, the file written, the scenario used."""
+
+    plan: CompensationPlan
+    out: Path
+    scenario: str
+    program: Path
+
+
+def default_scenario(program: Path) -> str:
+    """The scenario whose program file has ``program``'s name, else ``linear_weld``."""
+    for name in scenario_names():
+        sc = load_scenario(name)
+        if sc.program.name == program.name:
+            return name
+    return 'linear_weld'
+
+
+def compensate_program(program: str | Path, *, scenario: str | None = None,
+                       overrides: Sequence[str] = (), out: str | Path | None = None,
+                       params: PlannerParams = PlannerParams()) -> CompensationRun:
+    """Plan the pre-deformation of ``program`` and write the compensated program file.
+
+    Parameters
+    ----------
+    program : str or Path
+        Program file, or its name in ``config/programs``.
+    scenario : str, optional
+        Scenario whose parameters (robot, trajectory generator, process, start configuration)
+        the program runs with; default :func:`default_scenario`.
+    overrides : sequence of str
+        ``node.param:=value`` applied after the scenario's.
+    out : str or Path, optional
+        File to write; default ``<program>_compensated.yaml`` in the current directory.
+    params : PlannerParams
+
+    Raises
+    ------
+    ValueError, FileNotFoundError
+        Unknown scenario or program, bad parameter, or a program the check refuses.
+    """
+    path = program_path(program)
+    name = scenario or default_scenario(path)
+    sc = load_scenario(name).with_overrides(overrides)
+    robot, pp, _ = build_many((RobotParams, PlantParams, PlantNodeParams),
+                              sc.params['robot_plant'], where='robot_plant')
+    tp, tn = build_many((TrajectoryParams, TrajectoryNodeParams),
+                        sc.params['trajectory_generator'], where='trajectory_generator')
+    (xp,) = build_many((ProcessParams,), sc.params['fsw_process'], where='fsw_process')
+    q_start = np.array(tn.q_start if tn.start_from == 'q_start' else pp.initial_q)
+    document = load_yaml(path)
+    plan = plan_compensation(robot, tp, xp, document, q_start, params=params, source=path.name)
+    target = Path(out) if out is not None else Path.cwd() / f'{path.stem}_compensated.yaml'
+    target.write_text(program_text(plan, source=path.name, scenario=name))
+    return CompensationRun(plan=plan, out=target, scenario=name, program=path)
+
+
+def program_text(plan: CompensationPlan, *, source: str, scenario: str) -> str:
+    """The compensated program as YAML with a header saying where it comes from."""
+    s = plan.summary
+    head = [f'# {source} pre-compensated for the robot deflection (fsw-cell compensate, '
+            f'scenario {scenario}).',
+            '# Each LIN/CIRC carries an offset: tool x-y TCP pre-deformation at stations u '
+            '(fraction of the',
+            '# motion) against the deflection the compliance model predicts under gravity and '
+            'the process',
+            '# wrench along the program.']
+    if s.get('weld_samples'):
+        head.append(f"# Predicted over the weld: lateral max {s['lateral_max'] * 1e3:.3f} mm, "
+                    f"RMS {s['lateral_rms'] * 1e3:.3f} mm uncompensated; "
+                    f"{s['lateral_max_compensated'] * 1e3:.3f} mm, "
+                    f"{s['lateral_rms_compensated'] * 1e3:.3f} mm left.")
+    body = yaml.safe_dump(plan.document, sort_keys=False, default_flow_style=None, width=99)
+    return '\n'.join(head) + '\n' + body
+
+
+def summary_table(run: CompensationRun) -> str:
+    """Predicted deviation over the weld, uncompensated and compensated, in mm."""
+    s = run.plan.summary
+    lines = [f'program {run.program.name} (scenario {run.scenario}) -> {run.out}',
+             f"{'predicted over the weld [mm]':30s} {'uncompensated':>14s} {'compensated':>12s}"]
+    if not s.get('weld_samples'):
+        lines.append('no force-controlled motion: nothing to report')
+    else:
+        for key, label in _FIGURES:
+            lines.append(f'{label:30s} {s[key] * 1e3:14.4f} {s[key + "_compensated"] * 1e3:12.4f}')
+    lines.append(f"offset stations {s['stations']}, largest departure of the written stations "
+                 f"from the plan {s['station_fit_error'] * 1e6:.3f} um; duration "
+                 f"{s['duration']:.3f} s (nominal {s['duration_nominal']:.3f} s)")
+    return '\n'.join(lines)
+
+
+def summary_json(run: CompensationRun) -> dict[str, Any]:
+    """The plan's summary with the file names (JSON-ready)."""
+    return {'program': run.program.name, 'scenario': run.scenario, 'out': str(run.out),
+            **run.plan.summary}
