@@ -29,6 +29,13 @@ it is 0; each is reached with a smoothstep ``3u² − 2u³`` spread over the mot
 compensated program is checked again (``check_program``: reach, singularities, joint speed and
 acceleration limits with the offset in).
 
+The twin is quasi-static: it has no in-plane dynamics. In the simulated cell the material holds
+the pin sideways while the tool does not travel (the process's traverse force opposes any
+in-plane motion), so through a quick plunge and a short dwell the robot's in-plane deflection
+lags the load and catches up within ~0.5 s of the weld start; the twin puts it there at once
+(short weld: 19 % RMS difference over the whole weld, 3 % after its first 0.5 s; linear weld,
+23 s plunge and 3 s dwell: 2.4 %).
+
 Predicted deviation (as ``launch_scripts.app.report`` measures it: actual minus programmed TCP;
 lateral horizontal and perpendicular to the travel, vertical along world z) over the welding
 motions (force control on, moving): without compensation, and what remains with it.

@@ -1,0 +1,193 @@
+"""Online deflection compensator core: the two estimators agree with the compliance model and
+with each other on the plant held at rest, the correction cancels the deflection within its
+bounds and rate limits, hold-then-zero on a lost input, chunked == whole, the offline residual,
+the refusals, and the params file."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fsw_robot_sim.compliance import compliance_model, tcp_deflection
+from fsw_robot_sim.deflection import (compensator_init, compensator_step, CompensatorParams,
+                                      estimate_deflection)
+from fsw_robot_sim.description import load_robot_params, WELD_POSTURE_Q
+from fsw_robot_sim.ft_sensor import true_wrench
+from fsw_robot_sim.plant import plant_init, plant_model, plant_step, PlantParams, ProcessWrench
+from launch_scripts.common.paramspec import build, load_params_file
+
+REPO = Path(__file__).resolve().parents[1]
+ROBOT = load_robot_params()
+CM = compliance_model(ROBOT)
+QUIET = PlantParams(ft_noise_force=0.0, ft_noise_torque=0.0, ft_cutoff_hz=0.0)
+Q = np.array(WELD_POSTURE_Q)
+F_WELD = np.array([350.0, 1050.0, -7000.0, 3.0, -1.0, -28.0])
+DT = 0.004
+
+
+def _sensor(F_T_T):
+    return true_wrench(plant_model(ROBOT, QUIET).sensor, F_T_T, None, np.array(ROBOT.gravity))
+
+
+@pytest.fixture(scope='module')
+def at_rest():
+    """Plant outputs after 10 s held at the weld posture under the weld wrench."""
+    s = plant_init(ROBOT, QUIET, Q)
+    w = ProcessWrench(t=0.0, F_T_T=F_WELD)
+    o = None
+    for i in range(2500):
+        o, s = plant_step(ROBOT, QUIET, s, command=None, wrench=w if i == 0 else None,
+                          dt=QUIET.exchange_period)
+    return o
+
+
+def test_config_file_holds_exactly_the_compensator_parameters_with_their_defaults():
+    path = REPO / 'config' / 'deflection_compensator.yaml'
+    values = load_params_file(path, 'deflection_compensator')
+    assert set(values) == set(CompensatorParams.__dataclass_fields__)
+    assert build(CompensatorParams, values) == CompensatorParams()
+    text = path.read_text()
+    for name in values:
+        line = next(i for i, s in enumerate(text.splitlines()) if s.strip().startswith(name))
+        assert '[est:' in text.splitlines()[line - 1] or '[lit:' in text.splitlines()[line - 1]
+
+
+def test_both_estimators_measure_the_plant_deflection_at_rest(at_rest):
+    o = at_rest
+    R = None
+    measured_W = o.p_WT - o.p_WT_nominal
+    from fsw_robot_sim.compliance import tool_pose
+    _, R = tool_pose(CM, o.theta)
+    measured_T = R.T @ measured_W
+    d_c = estimate_deflection(CompensatorParams(estimator='compliance'), CM, F_S_S=o.F_S_S,
+                              q=o.q, q_motor=o.theta)
+    d_j = estimate_deflection(CompensatorParams(estimator='joint_deflection'), CM,
+                              F_S_S=None, q=o.q, q_motor=o.theta)
+    print(f'deflection in the tool frame [mm]: plant {measured_T * 1e3}, compliance '
+          f'{d_c * 1e3}, joint deflection {d_j * 1e3}')
+    # The observer is the forward kinematics of the two sides: exact.
+    assert np.allclose(d_j, measured_T, rtol=0.0, atol=1e-12)
+    # The compliance model from the sensor's wrench: first order, 0.3 %.
+    assert np.linalg.norm(d_c - measured_T) < 0.003 * np.linalg.norm(measured_T)
+    # The sensor wrench moved to the TCP is the process wrench: same as the model with it.
+    ref = tcp_deflection(CM, o.theta, F_T_T=F_WELD, frame='tool')[:3]
+    assert np.allclose(d_c, ref, rtol=0.0, atol=1e-12)
+    assert abs(measured_T[0]) > 5e-4  # a deflection worth compensating
+
+
+def _run(params, n, *, inputs, state=None, offset=None):
+    state = compensator_init(ROBOT, params) if state is None else state
+    outs = []
+    for k in range(n):
+        t = k * DT
+        kw = inputs(t)
+        out, state = compensator_step(params, state, t=t, dt=DT, offset_T=offset, **kw)
+        outs.append(out)
+    return outs, state
+
+
+def test_correction_cancels_the_in_plane_deflection_and_leaves_the_tool_axis_alone():
+    p = CompensatorParams(estimator='compliance')
+    F_S = _sensor(F_WELD)
+    outs, _ = _run(p, 500, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q})
+    d = tcp_deflection(CM, Q, F_T_T=F_WELD, frame='tool')[:3]
+    c = outs[-1].correction_T
+    assert np.allclose(c[:2], -d[:2], rtol=0.0, atol=1e-12) and c[2] == 0.0
+    rate = np.diff(np.array([o.correction_T[:2] for o in outs]), axis=0) / DT
+    assert np.max(np.abs(rate)) <= 0.005 + 1e-12
+    assert any(o.saturated for o in outs[:20]) and not outs[-1].saturated
+
+
+def test_correction_is_bounded_and_a_step_is_followed_at_the_rate_limit():
+    p = CompensatorParams(estimator='compliance', correction_max=(0.0005, 0.004),
+                          filter_time_constant=0.0)
+    F_S = _sensor(F_WELD)
+    outs, _ = _run(p, 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q})
+    c = np.array([o.correction_T for o in outs])
+    d = tcp_deflection(CM, Q, F_T_T=F_WELD, frame='tool')[:3]
+    assert np.max(np.abs(c[:, 0])) == pytest.approx(0.0005, abs=1e-15)
+    assert c[-1, 1] == pytest.approx(-d[1], abs=1e-12)
+    # |d_y| = 0.81 mm at 5 mm/s: 0.16 s of rate limit.
+    n_rate = int(abs(d[1]) / (0.005 * DT))
+    assert np.allclose(np.diff(c[:n_rate, 1]), -0.005 * DT, rtol=1e-9, atol=0.0)
+
+
+def test_a_lost_input_is_held_then_the_correction_returns_to_zero():
+    p = CompensatorParams(estimator='compliance')
+    F_S = _sensor(F_WELD)
+    outs, _ = _run(p, 600, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q} if t < 1.2 else {})
+    t = np.array([o.t for o in outs])
+    c = np.array([o.correction_T[:2] for o in outs])
+    stale = np.array([o.stale for o in outs])
+    before = c[t < 1.2][-1]
+    held = (t >= 1.2) & (t <= 1.2 - DT + p.hold_time + 1e-9)
+    assert held.any() and np.allclose(c[held], before, rtol=0.0, atol=0.0)
+    assert not stale[held].any() and stale[t > 1.25].all()
+    assert np.all(c[-1] == 0.0)
+    fall = np.diff(np.abs(c[(t > 1.23) & (t < 1.3), 0]))
+    assert np.allclose(fall, -0.005 * DT, rtol=1e-9)
+
+
+def test_split_run_equals_single_run():
+    p = CompensatorParams(estimator='joint_deflection')
+    rng = np.random.default_rng(3)
+    qs = Q + 1e-3 * rng.standard_normal((200, 6))
+    thetas = Q + 1e-3 * rng.standard_normal((200, 6))
+
+    def inputs(t):
+        k = int(round(t / DT))
+        return {'q': qs[k % 200], 'q_motor': thetas[k % 200]}
+
+    whole, _ = _run(p, 200, inputs=inputs)
+    state = compensator_init(ROBOT, p)
+    split = []
+    for k in range(200):
+        out, state = compensator_step(p, state, t=k * DT, dt=DT, **inputs(k * DT))
+        split.append(out)
+        if k == 99:  # a fresh start from the same state object, twice: no hidden state
+            out2, _ = compensator_step(p, state, t=100 * DT, dt=DT, **inputs(100 * DT))
+    assert all(np.array_equal(a.correction_T, b.correction_T) for a, b in zip(whole, split))
+    assert np.array_equal(out2.correction_T, split[100].correction_T)
+
+
+def test_with_the_offline_offset_only_the_residual_is_corrected():
+    p = CompensatorParams(estimator='compliance', filter_time_constant=0.0)
+    F_S = _sensor(F_WELD)
+    d = tcp_deflection(CM, Q, F_T_T=F_WELD, frame='tool')[:3]
+    pre = -0.8 * d[:2]  # the program already takes 80 % off
+    outs, _ = _run(p, 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q}, offset=pre)
+    assert np.allclose(outs[-1].correction_T[:2] + pre, -d[:2], rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize('kw, message', [
+    ({'F_S_S': [0.0, 0.0, math.nan, 0, 0, 0], 'q_motor': Q},
+     r'F_S_S = \[0.0, 0.0, nan, 0.0, 0.0, 0.0\] must be 6 finite values \[N, N\*m\]'),
+    ({'F_S_S': [0.0, 0.0, -3.0e5, 0, 0, 0], 'q_motor': Q},
+     r'F_S_S force 300000 N exceeds force_max = 20000 N'),
+    ({'F_S_S': [0.0, 0.0, -7.0e3, 0, 0, 5.0e4], 'q_motor': Q},
+     r'F_S_S torque 50000 N\*m exceeds torque_max = 2000 N\*m'),
+    ({'F_S_S': np.zeros(6), 'q_motor': [0.0, 3.0, 0.0, 0.0, 0.0, 0.0]},
+     r'q_motor = \[0.0, 3.0, 0.0, 0.0, 0.0, 0.0\] is outside the joint limits'),
+    ({'F_S_S': np.zeros(6), 'q_motor': Q, 'offset_T': [0.0, math.inf]},
+     r'offset_T = \[0.0, inf\] must be 2 finite values'),
+])
+def test_bad_input_is_refused_naming_it_and_leaves_the_state_unchanged(kw, message):
+    p = CompensatorParams(estimator='compliance')
+    state = compensator_init(ROBOT, p)
+    with pytest.raises(ValueError, match=message):
+        compensator_step(p, state, t=0.0, dt=DT, **kw)
+    assert state.t_valid is None and np.all(state.c == 0.0)
+
+
+def test_an_absurd_joint_deflection_is_refused():
+    p = CompensatorParams(estimator='joint_deflection')
+    state = compensator_init(ROBOT, p)
+    with pytest.raises(ValueError, match=r'\|q - q_motor\| = 0.1 rad exceeds '
+                                         r'joint_deflection_max = 0.02 rad'):
+        compensator_step(p, state, t=0.0, dt=DT, q=Q + np.array([0, 0.1, 0, 0, 0, 0]),
+                         q_motor=Q)
+    with pytest.raises(ValueError, match=r't = 0.0, dt = 0.0: t must be finite and dt'):
+        compensator_step(p, state, t=0.0, dt=0.0, q=Q, q_motor=Q)
