@@ -2,13 +2,14 @@
 
     python bench/measure_compensation.py [RUN ...] [--out DIR]
 
-A RUN is ``scenario:mode[:stiffness]`` with mode ``none`` (as programmed), ``offline`` (the
+A RUN is ``scenario:mode[:stiffness[:tau]]`` with mode ``none`` (as programmed), ``offline`` (the
 program pre-deformed by ``fsw-cell compensate`` for the nominal robot), ``online`` (the online
 compensator with its default estimator, the motor-vs-link observer), ``online_compliance`` (its
 compliance-model estimator), ``both`` (offline program plus the online compensator on the
 residual) and ``both_compliance``; ``stiffness`` scales the
 plant's joint stiffness (the compensators keep assuming the nominal one), e.g.
-``linear_weld:offline:0.7``. Default: the linear and circular welds without and with offline
+``linear_weld:offline:0.7``, and ``tau`` sets the online compensator's filter time constant [s]
+(``linear_weld:both:1:0.5``). Default: the linear and circular welds without and with offline
 compensation.
 
 Figures per run (the run report's definitions, over the process's weld phase): lateral
@@ -22,6 +23,7 @@ of wall time per run; not part of ``make bench``.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import json
 from pathlib import Path
 import sys
@@ -31,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from fsw_robot_sim import frames
 from fsw_robot_sim.compensate import lateral_vertical, weld_samples
 from fsw_robot_sim.deflection import compensator_init, compensator_step, CompensatorParams
 from fsw_robot_sim.trajectory import trajectory_step
@@ -59,16 +62,18 @@ class CompensatedCell(DirectCell):
         self.comp: list[_Held] = []
         self.comp_used = -1
         self.offset: list[_Held] = []
+        self.p_prog_last: Any = None
 
     def _controller(self, o: Any) -> None:
         super()._controller(o)
         ns = self.t_ns
         if self.comp_params is None or ns % self.rsi_ns != 0:
             return
-        offset = _newest_before(self.offset, ns)
+        prog = _newest_before(self.offset, ns)
+        offset, travel = (None, None) if prog is None else prog
         out, self.comp_state = compensator_step(
             self.comp_params, self.comp_state, t=ns * 1e-9, F_S_S=o.F_S_S, q=o.q,
-            q_motor=o.theta, offset_T=offset, dt=self.rsi_ns * 1e-9)
+            q_motor=o.theta, offset_T=offset, travel_T=travel, dt=self.rsi_ns * 1e-9)
         self.comp.append(_Held(ns, out.correction_T[:2].copy()))
 
     def _trajectory(self) -> None:
@@ -91,8 +96,14 @@ class CompensatedCell(DirectCell):
                                          compensation_T=k)
         if out.q_cmd is None or out.v_cmd is None:
             return
-        self.offset.append(_Held(ns, np.zeros(2) if out.offset_T is None
-                                 else out.offset_T[:2].copy()))
+        # The generator's pre-deformation and programmed travel (tool frame) for the compensator.
+        assert out.p_WT_prog is not None and out.quat_WT_prog is not None
+        R = frames.rot_from_quat(out.quat_WT_prog)
+        travel = R.T @ ((out.p_WT_prog - self.p_prog_last) / (self.tp.rsi_period)) \
+            if self.p_prog_last is not None else np.zeros(3)
+        self.p_prog_last = out.p_WT_prog.copy()
+        self.offset.append(_Held(ns, (np.zeros(2) if out.offset_T is None
+                                      else out.offset_T[:2].copy(), travel)))
         if '/joint_command' in self._traj_topics:
             self._out('/joint_command', ns, self._js.pack(ns, out.q_cmd, out.v_cmd, ()))
         if '/tcp_pose_programmed' in self._traj_topics:
@@ -158,6 +169,7 @@ def measure(spec: str, out_dir: Path) -> dict[str, Any]:
     parts = spec.split(':')
     name, mode = parts[0], parts[1]
     scale = float(parts[2]) if len(parts) > 2 else 1.0
+    tau = float(parts[3]) if len(parts) > 3 else None
     if mode not in MODES:
         raise ValueError(f'mode {mode!r} is not one of {MODES}')
     sc = load_scenario(name)
@@ -181,6 +193,8 @@ def measure(spec: str, out_dir: Path) -> dict[str, Any]:
         comp = CompensatorParams(estimator='compliance')
     elif mode in ('online', 'both'):
         comp = CompensatorParams()
+    if comp is not None and tau is not None:
+        comp = replace(comp, filter_time_constant=tau)
     bag = out_dir / f'{name}_{mode}_{scale:g}'
     writer = BagWriter(bag, {t: TOPICS[t] for t in RECORDED})
     t0 = time.perf_counter()

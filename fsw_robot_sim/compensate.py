@@ -17,7 +17,11 @@ program's own timeline):
    motors at ``q`` (``fsw_robot_sim.compliance``).
 
 Pre-deformation: every LIN/CIRC gets the tool-frame x-y offset ``o = −ΔX_T[x, y]`` (the tool
-axis belongs to the force controller), smoothed per motion by a cubic smoothing B-spline
+axis belongs to the force controller), of a motion that travels in that plane only the part
+across the travel (the deflection along it is a lag of up to 1.5 mm, 0.2 s of welding, when
+the traverse force builds up along the soft radial direction; pre-compensating it would ask for
+a sideways jump at the start of every weld and change nothing on the seam), smoothed per motion
+by a cubic smoothing B-spline
 (``scipy.interpolate.splrep``, RMS departure ``smoothing_tolerance``) and written as offset
 stations (program key ``offset``, see ``fsw_robot_sim.program``). Motions under force control
 or ending in contact follow the prediction; the others (free, or leaving the plate: the
@@ -307,6 +311,9 @@ def plan_compensation(robot: RobotParams, tp: TrajectoryParams, xp: ProcessParam
     target = -params.gain * d_T[:, :2]
     segs = planned.segments
     carts = [s for s in segs if s.kind == 'cart']
+    for s in carts:
+        sel = np.nonzero((pred.segment == s.index) & np.isfinite(pred.u))[0]
+        target[sel] = _lateral_part(s, pred.u[sel], pred.R_prog[sel], target[sel])
     fits: dict[int, tuple[Array, Array, Any]] = {}
     for s in carts:
         sel = np.nonzero(pred.segment == s.index)[0]
@@ -396,6 +403,20 @@ def plan_compensation(robot: RobotParams, tp: TrajectoryParams, xp: ProcessParam
     summary['duration_nominal'] = planned.duration
     return CompensationPlan(document=doc, program=program_c, planned=planned_c,
                             prediction=pred, offset_T=offset_T, summary=summary)
+
+
+def _lateral_part(seg: Any, u: Array, R: Array, target: Array) -> Array:
+    """The part of the tool-plane ``target`` (n, 2) across the travel of a LIN/CIRC moving in
+    that plane (all of it for one that does not, like a plunge)."""
+    out = target.copy()
+    for k in range(u.size):
+        t_T = R[k].T @ seg.path.twist(float(u[k]), 1.0)[:3]  # path tangent, tool frame
+        norm_xy = math.hypot(t_T[0], t_T[1])
+        if norm_xy < 0.1 * float(np.linalg.norm(t_T)):
+            continue
+        n = np.array((-t_T[1], t_T[0])) / norm_xy
+        out[k] = float(target[k] @ n) * n
+    return out
 
 
 def _neighbour_cart(segs: tuple[Any, ...], index: int, step: int) -> int | None:

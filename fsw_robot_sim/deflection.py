@@ -17,7 +17,11 @@ tool x-y correction that cancels it, for the trajectory generator's ``compensati
 The estimate is low-passed (first order, ``filter_time_constant``: the spindle-rate force
 vibration and the robot's modes stay out of the path), multiplied by ``gain``, and what the
 program's pre-deformation already does (``offset_T``, when the offline compensation runs too) is
-taken off before filtering, so only the residual is corrected. The correction is clamped per
+taken off before filtering, so only the residual is corrected. Given the programmed travel
+(``travel_T``), only the part across it is corrected while the tool travels in the tool plane
+(as the offline planner does): along the travel the deflection is a lag, up to 1.5 mm when the
+traverse force builds up along the soft radial direction, that changes nothing on the seam and
+would be chased at every weld start. The correction is clamped per
 axis to ``correction_max`` and its change per cycle to ``correction_rate_max · dt``. A cycle
 without a valid input holds the last target for ``hold_time``; after that the target is 0 and
 the correction returns to 0 at the rate bound (the filter restarts from 0).
@@ -224,6 +228,7 @@ def estimate_deflection(params: CompensatorParams, cm: ComplianceModel, *,
 def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: float,
                      F_S_S: Any | None = None, q: Any | None = None,
                      q_motor: Any | None = None, offset_T: Any | None = None,
+                     travel_T: Any | None = None,
                      dt: float) -> tuple[CompensatorOutputs, CompensatorState]:
     """One compensator cycle.
 
@@ -242,6 +247,9 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
         Newest motor-side joint positions [rad, joint units] (``/motor_states``).
     offset_T : (2,) or (3,) array, optional
         Pre-deformation the program applies now [m, tool x-y] (offline compensation).
+    travel_T : (3,) array, optional
+        Programmed TCP velocity in the tool frame [m/s]: with an in-plane part above 10 % of
+        it (and 1 µm/s) only the correction across it is made.
     dt : float
         Cycle [s], > 0.
 
@@ -266,6 +274,12 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
             raise ValueError(f'offset_T = {arr.tolist()} must be 2 finite values [m] '
                              '(tool x, y)')
         o = arr[:2]
+    across = None
+    if travel_T is not None:
+        v = _finite(travel_T, 'travel_T', 3, 'm/s')
+        v_xy = math.hypot(v[0], v[1])
+        if v_xy > 1e-6 and v_xy >= 0.1 * float(np.linalg.norm(v)):
+            across = np.array((-v[1], v[0])) / v_xy
     d = estimate_deflection(params, state.model, F_S_S=F_S_S, q=q, q_motor=q_motor)
     cnt = dict(state.counters)
     cnt['steps'] += 1
@@ -273,6 +287,8 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
     stale = False
     if d is not None:
         e = -params.gain * d[:2] - o
+        if across is not None:
+            e = float(e @ across) * across
         tau = params.filter_time_constant
         a = 1.0 if tau <= 0.0 or t_valid is None else 1.0 - math.exp(-dt / tau)
         y = y + a * (e - y)

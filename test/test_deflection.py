@@ -191,3 +191,17 @@ def test_an_absurd_joint_deflection_is_refused():
                          q_motor=Q)
     with pytest.raises(ValueError, match=r't = 0.0, dt = 0.0: t must be finite and dt'):
         compensator_step(p, state, t=0.0, dt=0.0, q=Q, q_motor=Q)
+
+
+def test_while_the_tool_travels_only_the_deflection_across_the_travel_is_corrected():
+    p = CompensatorParams(estimator='compliance', filter_time_constant=0.0)
+    F_S = _sensor(F_WELD)
+    d = tcp_deflection(CM, Q, F_T_T=F_WELD, frame='tool')[:3]
+    travel = np.array([0.0, -0.5 / 60, 0.0])  # +y world at 500 mm/min, tool y is -y world
+    outs, _ = _run(p, 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q, 'travel_T': travel})
+    c = outs[-1].correction_T
+    assert c[1] == 0.0 and c[0] == pytest.approx(-d[0], abs=1e-12)
+    # Along the tool axis (a plunge) there is no travel in the plane: both components.
+    plunge = np.array([0.0, 0.0, 3e-4])
+    outs, _ = _run(p, 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q, 'travel_T': plunge})
+    assert np.allclose(outs[-1].correction_T[:2], -d[:2], rtol=0.0, atol=1e-12)
