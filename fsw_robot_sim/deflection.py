@@ -276,10 +276,10 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
         o = arr[:2]
     across = None
     if travel_T is not None:
-        v = _finite(travel_T, 'travel_T', 3, 'm/s')
-        v_xy = math.hypot(v[0], v[1])
-        if v_xy > 1e-6 and v_xy >= 0.1 * float(np.linalg.norm(v)):
-            across = np.array((-v[1], v[0])) / v_xy
+        vel = _finite(travel_T, 'travel_T', 3, 'm/s')
+        v_xy = math.hypot(vel[0], vel[1])
+        if v_xy > 1e-6 and v_xy >= 0.1 * float(np.linalg.norm(vel)):
+            across = np.array((-vel[1], vel[0])) / v_xy
     d = estimate_deflection(params, state.model, F_S_S=F_S_S, q=q, q_motor=q_motor)
     cnt = dict(state.counters)
     cnt['steps'] += 1
