@@ -195,7 +195,7 @@ def measure(spec: str, out_dir: Path) -> dict[str, Any]:
         comp = CompensatorParams()
     if comp is not None and tau is not None:
         comp = replace(comp, filter_time_constant=tau)
-    bag = out_dir / f'{name}_{mode}_{scale:g}'
+    bag = out_dir / spec.replace(':', '_')
     writer = BagWriter(bag, {t: TOPICS[t] for t in RECORDED})
     t0 = time.perf_counter()
     try:

@@ -155,17 +155,17 @@ def test_an_already_compensated_program_is_refused(plan):
         plan_compensation(ROBOT, TP, XP, plan.document, Q0)
 
 
-def test_cli_writes_the_program_and_a_softer_robot_predicts_more_deflection(tmp_path, capsys):
+def test_cli_writes_the_program_and_a_softer_robot_predicts_more_deflection(
+        plan, tmp_path, capsys):
     out = tmp_path / 'c.yaml'
-    assert cli_main(['compensate', 'short_weld.yaml', '-o', str(out), '--json']) == 0
-    nominal = json.loads(capsys.readouterr().out)
-    assert nominal['scenario'] == 'short_weld' and out.is_file()
-    assert yaml.safe_load(out.read_text())['program'] == 'short_weld'
     soft = [0.7 * k for k in ROBOT.joint_stiffness]
     assert cli_main(['compensate', 'short_weld.yaml', '-o', str(out), '--json', '-p',
                      f'robot_plant.joint_stiffness:={soft}']) == 0
     softer = json.loads(capsys.readouterr().out)
+    assert softer['scenario'] == 'short_weld' and softer['out'] == str(out)
+    assert yaml.safe_load(out.read_text())['program'] == 'short_weld'
     # Every deflection term goes with 1/K (gravity stiffness aside): 1/0.7 times the lateral.
-    assert softer['lateral_rms'] / nominal['lateral_rms'] == pytest.approx(1 / 0.7, rel=0.01)
+    ratio = softer['lateral_rms'] / plan.summary['lateral_rms']
+    assert ratio == pytest.approx(1 / 0.7, rel=0.01)
     assert cli_main(['compensate', 'nope.yaml']) == 2
     assert "program 'nope.yaml' not found" in capsys.readouterr().err
