@@ -4,9 +4,13 @@ Ports (topics in ``launch_scripts.graph.description``):
 
 - in ``clock``: trigger; at each command-cycle boundary ``t`` the generator steps;
   ``correction`` (RSI correction, tool frame, absolute offset [m]) and ``motor_states``
-  (motor positions [rad]): held, the newest stamped strictly before ``t``;
+  (motor positions [rad]): held, the newest stamped strictly before ``t``; ``compensation``
+  (online deflection compensation, tool x-y [m]): held, each value used once (without a new
+  one the generator holds the last, then ramps it to zero after ``compensation_timeout``);
 - out at ``t``: ``joint_command`` (position [rad], velocity [rad/s]), ``tcp_pose_programmed``
   (world: the programmed TCP pose without the correction, the reference of path deviation),
+  ``offset`` (the pre-deformation the program applies, tool x-y [m]; only when a node of the
+  run subscribes it),
   and on program events ``spindle_speed`` [rad/s], ``force_reference`` [N], ``force_control``.
 
 The program (``program`` parameter) is checked before any motion: at construction with
@@ -31,12 +35,15 @@ from fsw_robot_sim.trajectory import TrajectoryState
 from launch_scripts.common.block import Block, Held, Out
 
 
+_ZERO3 = np.zeros(3)
+
+
 class TrajectoryBlock(Block):
     """Wraps ``fsw_robot_sim.trajectory`` (see the module docstring)."""
 
-    inputs = ('clock', 'correction', 'motor_states')
-    outputs = ('joint_command', 'tcp_pose_programmed', 'spindle_speed', 'force_reference',
-               'force_control')
+    inputs = ('clock', 'correction', 'motor_states', 'compensation')
+    outputs = ('joint_command', 'tcp_pose_programmed', 'offset', 'spindle_speed',
+               'force_reference', 'force_control')
 
     def __init__(self, robot: RobotParams, params: TrajectoryParams,
                  node_params: TrajectoryNodeParams) -> None:
@@ -48,6 +55,7 @@ class TrajectoryBlock(Block):
         self._run = node_params.autostart
         self._corr: Held[Any] = Held()
         self._motor: Held[Any] = Held()
+        self._comp: Held[Any] = Held()
         if node_params.start_from == 'q_start':
             self._plan(np.array(node_params.q_start), raise_errors=True)
 
@@ -79,6 +87,11 @@ class TrajectoryBlock(Block):
                 self.drop('nan', f'/rsi/correction: {value.tolist()} is not finite')
                 return []
             self._corr.put(ns, value)
+        elif port == 'compensation':
+            if not math.isfinite(float(np.sum(value))):
+                self.drop('nan', f'/deflection/correction: {value.tolist()} is not finite')
+                return []
+            self._comp.put(ns, value)
         elif port == 'motor_states':
             q = value[0]
             if len(q) != 6 or not math.isfinite(float(np.sum(q))):
@@ -97,8 +110,10 @@ class TrajectoryBlock(Block):
             self._plan(q_motor)
             if self.state is None:
                 return []
+        comp = self._comp.take_new(ns)
         out, self.state = trajectory_step(self.robot, self.params, self.state, t=ns * 1e-9,
-                                          correction_T=corr, q_motor=q_motor)
+                                          correction_T=corr, q_motor=q_motor,
+                                          compensation_T=None if comp is None else comp[1])
         if out.q_cmd is None or out.v_cmd is None:
             return []
         if out.correction_saturated:
@@ -106,7 +121,8 @@ class TrajectoryBlock(Block):
                       'so far)')
         assert out.p_WT_prog is not None and out.quat_WT_prog is not None
         outs: list[Out] = [('joint_command', ns, (out.q_cmd, out.v_cmd, ())),
-                           ('tcp_pose_programmed', ns, (out.p_WT_prog, out.quat_WT_prog))]
+                           ('tcp_pose_programmed', ns, (out.p_WT_prog, out.quat_WT_prog)),
+                           ('offset', ns, _ZERO3 if out.offset_T is None else out.offset_T)]
         if out.spindle_speed is not None:
             outs.append(('spindle_speed', ns, float(out.spindle_speed)))
         if out.force_reference is not None:

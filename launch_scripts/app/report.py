@@ -147,7 +147,9 @@ def summarize(run: dict[str, Any], *, real_time_factor: float | None = None) -> 
     out['plunge_depth_std'] = float(np.std(d[sel_d])) if sel_d.any() else None
     lat, vert = path_deviation(run, w0, w1)
     out['lateral_deviation_max'] = float(np.max(np.abs(lat))) if lat.size else None
+    out['lateral_deviation_rms'] = float(np.sqrt(np.mean(lat ** 2))) if lat.size else None
     out['vertical_deviation_max'] = float(np.max(np.abs(vert))) if vert.size else None
+    out['vertical_deviation_rms'] = float(np.sqrt(np.mean(vert ** 2))) if vert.size else None
     out['duration'] = float(tf[-1] - tf[0]) if tf.size > 1 else 0.0
     return out
 

@@ -44,7 +44,7 @@ def resolve(name: str, overrides: Sequence[str] = (), duration: float | None = N
     if duration is not None:
         if not 0.0 < duration <= 3600.0:
             raise ValueError(f'--duration {duration} is out of range; allowed (0, 3600] s')
-        sc = Scenario(sc.name, sc.path, sc.description, sc.program, duration, sc.seed, sc.params)
+        sc = sc.replace(duration=float(duration))
     return sc
 
 

@@ -91,10 +91,12 @@ class Input:
 
 @dataclass(frozen=True)
 class Output:
-    """A block output port bound to a topic."""
+    """A block output port bound to a topic; ``optional``: published only when a node of the
+    run subscribes it (a stream for an optional node)."""
 
     port: str
     topic: str
+    optional: bool = False
 
 
 @dataclass(frozen=True)
@@ -150,6 +152,8 @@ class NodeSpec:
         Ports bound to topics, services bound to block methods.
     time_master : bool
         Owns sim time (publishes ``/clock``; ``advance()`` runs one exchange).
+    optional : bool
+        Runs only when a scenario asks for it (``nodes:``; :meth:`Graph.run_graph`).
     """
 
     name: str
@@ -163,6 +167,7 @@ class NodeSpec:
     services: tuple[Service, ...] = ()
     seeds: tuple[tuple[str, int], ...] = ()
     time_master: bool = False
+    optional: bool = False
 
     def load_block(self) -> type:
         module, name = self.block.split(':')
@@ -284,6 +289,27 @@ class Graph:
 
     # --- building --------------------------------------------------------------------------
 
+    def run_graph(self, enabled: Iterable[str] = ()) -> Graph:
+        """The graph a run uses: every node that is not optional, the optional ones named in
+        ``enabled``; inputs whose topic no remaining node publishes and optional outputs that no
+        remaining node subscribes are dropped, with the topics nobody publishes any more."""
+        wanted = set(enabled)
+        unknown = sorted(wanted - {n.name for n in self.nodes if n.optional})
+        if unknown:
+            optional = [n.name for n in self.nodes if n.optional]
+            raise ValueError(f'nodes {unknown} are not optional nodes of the graph; optional: '
+                             f'{optional}')
+        keep = [n for n in self.nodes if not n.optional or n.name in wanted]
+        produced = {o.topic for n in keep for o in n.outputs}
+        consumed = {i.topic for n in keep for i in n.inputs if i.topic in produced}
+        nodes = tuple(replace(n, inputs=tuple(i for i in n.inputs if i.topic in produced),
+                              outputs=tuple(o for o in n.outputs
+                                            if not o.optional or o.topic in consumed))
+                      for n in keep)
+        published = {o.topic for n in nodes for o in n.outputs}
+        return replace(self, nodes=nodes,
+                       topics=tuple(t for t in self.topics if t.name in published))
+
     def with_node(self, node: NodeSpec, topics: Iterable[TopicSpec] = (), *,
                   after: str | None = None) -> Graph:
         """This graph plus ``node`` (placed after node ``after``, default last) and its new
@@ -371,6 +397,11 @@ TOPICS: tuple[TopicSpec, ...] = (
        'absolute TCP offset [m] in the tool frame'),
     _t('/force_controller/state', 'std_msgs/msg/String', 'sensor', _RSI, '',
        'JSON: law, mode, fault, saturation, counters'),
+    # Deflection compensation (the optional deflection_compensator node).
+    _t('/deflection/correction', 'geometry_msgs/msg/Vector3Stamped', 'sensor', _EX, 'tool',
+       'online deflection compensation [m] in the tool x-y plane (z = 0)'),
+    _t('/tcp_offset_programmed', 'geometry_msgs/msg/Vector3Stamped', 'sensor', _CMD, 'tool',
+       'pre-deformation the program applies [m, tool x-y] (offline compensation)'),
     # Visualisation (RViz, Foxglove): the URDF once, the TF tree, the cell's markers.
     _t('/robot_description', 'std_msgs/msg/String', 'event', None, '',
        'URDF generated from the robot description, once (as robot_state_publisher offers it)'),
@@ -453,14 +484,30 @@ CELL = Graph(
             config='trajectory_generator.yaml',
             inputs=(Input('clock', '/clock', 'trigger'),
                     Input('correction', '/rsi/correction', 'held'),
-                    Input('motor_states', '/motor_states', 'held')),
+                    Input('motor_states', '/motor_states', 'held'),
+                    Input('compensation', '/deflection/correction', 'held')),
             outputs=(Output('joint_command', '/joint_command'),
                      Output('tcp_pose_programmed', '/tcp_pose_programmed'),
+                     Output('offset', '/tcp_offset_programmed', optional=True),
                      Output('spindle_speed', '/fsw/spindle_speed'),
                      Output('force_reference', '/fsw/force_reference'),
                      Output('force_control', '/fsw/force_control_enable')),
             services=(Service('/trajectory_generator/start', 'std_srvs/srv/Trigger',
                               'start_program'),)),
+        NodeSpec(
+            name='deflection_compensator', executable='deflection_compensator',
+            entry='fsw_robot_sim.deflection_node:main',
+            block='fsw_robot_sim.deflection_block:DeflectionBlock',
+            params=(ParamGroup('fsw_robot_sim.description:RobotParams', prefix='robot.',
+                               source='robot_plant'),
+                    ParamGroup('fsw_robot_sim.deflection:CompensatorParams')),
+            config='deflection_compensator.yaml', optional=True,
+            inputs=(Input('ft_wrench', '/ft_sensor/wrench', 'trigger'),
+                    Input('joint_states', '/joint_states', 'trigger'),
+                    Input('motor_states', '/motor_states', 'trigger'),
+                    Input('tcp_pose_programmed', '/tcp_pose_programmed', 'held'),
+                    Input('offset', '/tcp_offset_programmed', 'held')),
+            outputs=(Output('correction', '/deflection/correction'),)),
     ),
     topics=TOPICS,
     tools=(Tool('bag_recorder', 'launch_scripts.bags.recorder_node:main', 'bag_recorder'),

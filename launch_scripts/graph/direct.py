@@ -42,12 +42,13 @@ class DirectGraph:
         Node name -> resolved parameters (as ``Scenario.params``).
     writer : BagWriter or None
         Where to write the messages (None: keep only the numbers).
-    graph : Graph
-        The graph (default the cell).
+    graph : Graph or None
+        The graph of the run (default: the cell without its optional nodes).
     """
 
     def __init__(self, params: dict[str, dict[str, Any]], writer: BagWriter | None = None, *,
-                 graph: Graph = CELL) -> None:
+                 graph: Graph | None = None) -> None:
+        graph = CELL.run_graph() if graph is None else graph
         self.graph = graph
         self.writer = writer
         self.blocks: dict[str, Block] = {
@@ -80,7 +81,9 @@ class DirectGraph:
     def _emit(self, node: str, outs: list[Out], into: list[Message]) -> None:
         topic_of, encode, write = self._topic, self._encode, self._write
         for port, ns, value in outs:
-            topic = topic_of[node, port]
+            topic = topic_of.get((node, port))
+            if topic is None:  # an optional output this run does not publish
+                continue
             enc = encode.get(topic)
             if enc is not None and write is not None:
                 write(topic, ns, enc(ns, value))

@@ -41,7 +41,7 @@ def node_table(graph: Graph) -> str:
         params = ', '.join(g.cls.split(':')[1] + (f' (`{g.prefix}*` from {g.source})'
                                                   if g.source else '') for g in n.params)
         services = ', '.join(f'`{s.name}`' for s in n.services) or '—'
-        master = ' (time master)' if n.time_master else ''
+        master = ' (time master)' if n.time_master else ' (optional)' if n.optional else ''
         rows.append(f'| {n.name}{master} | `{n.executable}` | `{n.block.replace(":", ".")}` | '
                     f'{params} | `config/{n.config}` | {services} |')
     return '\n'.join(rows)

@@ -14,7 +14,7 @@ import tempfile
 import time
 from typing import Any
 
-from launch_scripts.bags.catalogue import TOPICS
+from launch_scripts.bags.catalogue import TOPICS, topics_of
 from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
 from launch_scripts.ros.env import StopFlag
@@ -83,7 +83,8 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     ex.add_node(watcher)
     interrupted = False
     try:
-        start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}'])
+        start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}', '-p',
+                                               f'topics:={json.dumps(list(topics_of(graph)))}'])
         for spec in others:
             start(spec.name, spec.executable, [])
         # Wait until every node is up and the outputs of every node but the time master are

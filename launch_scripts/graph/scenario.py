@@ -7,6 +7,7 @@ A scenario file in ``config/scenarios/<name>.yaml`` holds::
     duration: 75.0                     # [s] of sim time
     seed: 1                            # seeds every noise generator
     params_files: [force_controller_12ms.yaml]   # optional: config/ files after the defaults
+    nodes: [deflection_compensator]    # optional: the optional nodes of the graph to run
     overrides:                         # node -> parameter -> value, applied after the files
       fsw_process: {surface_step_height: 0.001}
 
@@ -36,7 +37,7 @@ from launch_scripts.common.errors import ScenarioError
 from launch_scripts.common.paramspec import config_candidates, load_params_file, load_yaml
 from launch_scripts.graph.description import CELL, Graph
 
-_KEYS = {'description', 'program', 'duration', 'seed', 'params_files', 'overrides'}
+_KEYS = {'description', 'program', 'duration', 'seed', 'params_files', 'overrides', 'nodes'}
 
 
 def default_output(name: str = 'record') -> Path:
@@ -86,7 +87,7 @@ class Scenario:
     duration: float
     seed: int
     explicit: dict[str, dict[str, Any]] = field(default_factory=dict)
-    graph: Graph = field(default=CELL, repr=False, compare=False)
+    graph: Graph = field(default_factory=CELL.run_graph, repr=False, compare=False)
     params: dict[str, dict[str, Any]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -105,6 +106,12 @@ class Scenario:
             node, name, value = parse_override(item, self.graph)
             explicit.setdefault(node, {})[name] = value
         return self.replace(explicit=explicit)
+
+    def build(self, node: str) -> tuple[Any, ...]:
+        """The params instances of ``node`` (its params dataclasses, in the graph's order)."""
+        from launch_scripts.common.paramspec import build_many
+        return build_many(self.graph.node(node).param_classes(), self.params.get(node, {}),
+                          where=node)
 
     def params_yaml(self) -> str:
         """The resolved parameters as one ROS 2 params file (all nodes)."""
@@ -173,6 +180,10 @@ def load_scenario(name_or_path: str | Path, graph: Graph = CELL) -> Scenario:
     if not 0.0 < duration <= 3600.0:
         raise ScenarioError(f"{path}: 'duration' = {duration} is out of range; allowed "
                             '(0, 3600] s')
+    try:
+        graph = graph.run_graph(doc.get('nodes') or ())
+    except ValueError as exc:
+        raise ScenarioError(f"{path}: 'nodes': {exc}") from None
     params: dict[str, dict[str, Any]] = {node: {} for node in graph.names}
     files = [n.config for n in graph.nodes if n.config] + list(doc.get('params_files') or [])
     for name in files:

@@ -106,8 +106,9 @@ class BlockNode(CountingNode):
         """Publish the block's outputs (CDR bytes) and log its notes."""
         pubs = self._pub
         for port, ns, value in outs:
-            pub, encode = pubs[port]
-            pub.publish(encode(ns, value))
+            entry = pubs.get(port)
+            if entry is not None:  # an optional output this run does not publish: dropped
+                entry[0].publish(entry[1](ns, value))
         if self.block.notes:
             self._log_notes()
 

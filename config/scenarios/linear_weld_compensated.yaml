@@ -1,0 +1,16 @@
+# linear_weld_compensated: linear_weld with deflection compensation, offline and online. The program
+# config/programs/linear_weld_compensated.yaml is linear_weld.yaml pre-deformed by `fsw-cell compensate
+# linear_weld.yaml` (tool x-y against the deflection the compliance model predicts); the
+# deflection_compensator node corrects online what remains. Select one of the two with -p:
+#   offline only: -p deflection_compensator.gain:=0.0
+#   online only:  -p trajectory_generator.program:=linear_weld.yaml
+description: deflection-compensated 300 mm linear FSW weld at 500 mm/min, 1500 rpm, 7 kN force control
+program: linear_weld_compensated.yaml
+duration: 68.0   # [s] sim time: approach ~2 s, plunge ~24 s, dwell 3 s, weld 36 s, retract ~1 s
+seed: 1          # seeds the F/T sensor noise (robot_plant.ft_seed) and the process noise
+nodes: [deflection_compensator]   # the optional online compensator runs
+overrides:
+  robot_plant:
+    # Start at rest with the TCP 100 mm above the plate at (1.80, 0.00, 0.90) m, tool down
+    # (IK of the weld posture lifted by 100 mm; the link side then sags ~2.3 mm under gravity).
+    initial_q: [0.0, 0.3486998, 0.28984244, 0.0, 0.93225409, 0.0]

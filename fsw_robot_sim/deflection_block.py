@@ -1,0 +1,94 @@
+"""Block of the ``deflection_compensator`` node: online compensation of the TCP deflection.
+
+Ports (topics in ``launch_scripts.graph.description``):
+
+- in ``ft_wrench`` (F/T sensor, ft_sensor frame [N, N·m]), ``joint_states`` and
+  ``motor_states`` (link and motor side [rad]): triggers, paired by stamp: the compensator
+  computes at ``t`` once all three stamped ``t`` have arrived (``fsw_robot_sim.deflection``);
+  ``tcp_pose_programmed`` (world) and ``offset`` (the pre-deformation the program applies,
+  tool x-y [m]): held, the newest stamped strictly before ``t`` (the programmed travel in the
+  tool frame is the difference of the two newest programmed poses);
+- out at ``t``: ``correction`` (tool frame [m], x-y; z = 0: the force controller owns the tool
+  axis), which the trajectory generator adds to the RSI correction with its own bounds, rate
+  limits and hold-then-zero rule.
+
+An input the core refuses (NaN, beyond the force, torque or joint-deflection limits) is dropped
+and counted; the compensator then holds, and zeroes after ``hold_time``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from fsw_robot_sim import frames
+from fsw_robot_sim.deflection import compensator_init, compensator_step, CompensatorParams
+from fsw_robot_sim.description import RobotParams
+from launch_scripts.common.block import Block, Held, Out
+
+_FIRST_DT = 0.004   # [s] dt of the first cycle (no previous one)
+
+
+class DeflectionBlock(Block):
+    """Wraps ``fsw_robot_sim.deflection`` (see the module docstring)."""
+
+    inputs = ('ft_wrench', 'joint_states', 'motor_states', 'tcp_pose_programmed', 'offset')
+    outputs = ('correction',)
+
+    def __init__(self, robot: RobotParams, params: CompensatorParams) -> None:
+        super().__init__()
+        self.robot, self.params = robot, params
+        self.state = compensator_init(robot, params)
+        self.last_ns: int | None = None
+        self._now: dict[str, dict[int, Any]] = {'ft_wrench': {}, 'joint_states': {},
+                                                'motor_states': {}}
+        self._prog: Held[Any] = Held()
+        self._offset: Held[Any] = Held()
+
+    def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
+        if port in self._now:
+            self._now[port][ns] = value if port == 'ft_wrench' else value[0]
+            return self._try(ns)
+        if port == 'tcp_pose_programmed':
+            self._prog.put(ns, value)
+        elif port == 'offset':
+            self._offset.put(ns, value)
+        return []
+
+    def _travel(self, ns: int) -> Any:
+        """Programmed TCP velocity in the tool frame [m/s] from the two newest programmed
+        poses stamped before ``ns`` (None with fewer than two)."""
+        newest = self._prog.newest_before(ns)
+        if newest is None:
+            return None
+        older = self._prog.newest_before(newest[0])
+        if older is None:
+            return None
+        (t1, (p1, quat1)), (t0, (p0, _)) = newest, older
+        R = frames.rot_from_quat(quat1)
+        return R.T @ ((p1 - p0) / ((t1 - t0) * 1e-9))
+
+    def _try(self, ns: int) -> list[Out]:
+        now = self._now
+        if any(ns not in d for d in now.values()):
+            return []
+        F, q, q_motor = (now[k].pop(ns) for k in ('ft_wrench', 'joint_states', 'motor_states'))
+        for d in now.values():
+            for k in [k for k in d if k <= ns]:
+                del d[k]
+        if self.last_ns is not None and ns <= self.last_ns:
+            return []
+        dt = _FIRST_DT if self.last_ns is None else (ns - self.last_ns) * 1e-9
+        offset = self._offset.before(ns)
+        travel = self._travel(ns)
+        try:
+            out, self.state = compensator_step(
+                self.params, self.state, t=ns * 1e-9, F_S_S=F, q=q, q_motor=q_motor,
+                offset_T=None if offset is None else np.asarray(offset)[:2], travel_T=travel,
+                dt=dt)
+        except ValueError as exc:
+            self.drop('range', str(exc))
+            out, self.state = compensator_step(self.params, self.state, t=ns * 1e-9, dt=dt)
+        self.last_ns = ns
+        return [('correction', ns, out.correction_T)]
