@@ -68,6 +68,16 @@ $(VENV)/.stamp-deps: $(VENV)/.stamp-uv $(LOCKS) launch_scripts/fsw_cell_env.pth
 $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
 	$(UV) pip install -q --python $(PY) --no-deps --reinstall-package fsw_cell .
 	rm -rf build *.egg-info
+	# The plant's numba kernels into their on-disk cache (.venv/var/cache/numba, set by
+	# fsw_cell_env.pth), for the installed copy (-I: what the CLI and the node processes
+	# import) and the source tree (what pytest imports), so no run, test or live process
+	# compiles them (a fresh install pays the compilation here, once). numba keys its cache on
+	# the source file's mtime and size: the installed copy gets the source's mtime, so
+	# reinstalling an unchanged kernel keeps its cache.
+	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+	touch -r fsw_robot_sim/plant_kernel.py "$$site/fsw_robot_sim/plant_kernel.py"
+	$(PY) -I -m fsw_robot_sim.plant_kernel
+	$(PY) -m fsw_robot_sim.plant_kernel
 	touch $@
 
 venv: $(PY)

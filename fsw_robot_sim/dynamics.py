@@ -248,10 +248,14 @@ class FlexibleJointModel:
 
     def derivative(self, x: Array, tau_m: Array, contact: Contact | None) -> Array:
         """Time derivative of ``x = [q, v, theta, theta_dot]`` with motor torque ``tau_m``."""
+        F = None if contact is None else self.axial_wrench(contact, x[0:6], x[6:12])
+        return self.derivative_wrench(x, tau_m, F)
+
+    def derivative_wrench(self, x: Array, tau_m: Array, F_T_T: Array | None) -> Array:
+        """Time derivative of ``x`` with motor torque ``tau_m`` and tool wrench ``F_T_T``."""
         q, v, thd = x[0:6], x[6:12], x[18:24]
         tau_s = self.S @ x
-        F = None if contact is None else self.axial_wrench(contact, q, v)
-        a = self.link_acceleration(q, v, tau_s, F)
+        a = self.link_acceleration(q, v, tau_s, F_T_T)
         thdd = self.A @ x + tau_m * self.Binv
         if self.has_coulomb:
             thdd -= self.fcB * np.tanh(thd * self.inv_eps)
@@ -259,21 +263,31 @@ class FlexibleJointModel:
 
     def step(self, x: Array, tau_m: Array, contact: Contact | None, h: float,
              scheme: str = 'rk4') -> Array:
-        """Advance ``x`` by ``h`` [s] with ``tau_m`` held, using ``scheme``."""
-        f = self.derivative
+        """Advance ``x`` by ``h`` [s] with ``tau_m`` held, using ``scheme``; the contact wrench
+        with exact kinematics at every stage (:func:`contact_wrench`)."""
+        def wrench(xs: Array) -> Array | None:
+            return None if contact is None else self.axial_wrench(contact, xs[0:6], xs[6:12])
+        return self.integrate(x, tau_m, wrench, h, scheme)
+
+    def integrate(self, x: Array, tau_m: Array, wrench: Callable[[Array], Array | None],
+                  h: float, scheme: str = 'rk4') -> Array:
+        """Advance ``x`` by ``h`` [s] with ``tau_m`` held and the tool wrench ``wrench(x)`` of
+        each stage, using ``scheme``."""
+        def f(xs: Array) -> Array:
+            return self.derivative_wrench(xs, tau_m, wrench(xs))
         if scheme == 'rk4':
-            k1 = f(x, tau_m, contact)
-            k2 = f(x + (0.5 * h) * k1, tau_m, contact)
-            k3 = f(x + (0.5 * h) * k2, tau_m, contact)
-            k4 = f(x + h * k3, tau_m, contact)
+            k1 = f(x)
+            k2 = f(x + (0.5 * h) * k1)
+            k3 = f(x + (0.5 * h) * k2)
+            k4 = f(x + h * k3)
             return np.asarray(x + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4))
         if scheme == 'heun':
-            k1 = f(x, tau_m, contact)
-            k2 = f(x + h * k1, tau_m, contact)
+            k1 = f(x)
+            k2 = f(x + h * k1)
             return np.asarray(x + (0.5 * h) * (k1 + k2))
         if scheme == 'euler':
             # Semi-implicit Euler: velocities first, positions with the new velocities.
-            k = f(x, tau_m, contact)
+            k = f(x)
             out = x.copy()
             out[6:12] += h * k[6:12]
             out[18:24] += h * k[18:24]

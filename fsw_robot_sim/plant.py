@@ -5,19 +5,27 @@ rate) with the newest IPO setpoint and process wrench, then returns what the pla
 Frames: W world, S ft_sensor, T tool (CONTRIBUTING.md). Wrenches are ``[fx, fy, fz, tx, ty,
 tz]`` on the tool; quaternions ``[x, y, z, w]``; twists ``[v, w]`` of the TCP in world.
 
-Coupling with the process (DESIGN.md §3): a :class:`ProcessWrench` stamped ``t0`` answers the
+Coupling with the process: a :class:`ProcessWrench` stamped ``t0`` answers the
 pose the plant published at ``t0``; the plant remembers that pose and velocity and, during the
 integration, extrapolates the axial force ``F_axial = −F_T_T[2]`` with the linearisation
 ``k_d, c_d, n_W`` (clamped at 0: unilateral contact); the other components are held.
 
-Cost (issue 3): the model objects of a ``(robot, params)`` pair (Pinocchio model and workspace,
-gains, sensor geometry) are built once (:func:`plant_init`, then found by object identity in a
-small cache); the default ``euler`` scheme (semi-implicit Euler, one ``aba`` per servo sample)
-runs in a loop that updates preallocated arrays in place. ``plant_step`` copies the state's
-arrays on entry (copy-on-write), so a state passed in is never modified and the same inputs give
-the same outputs. Link-side model (issue 8): ``model: full`` is Pinocchio; ``model: simplified``
-the interval-simplified symbolic model of ``simplified_model`` (link dynamics and the servo's
-gravity feedforward), ~10× slower.
+Engines (``engine``): ``pinocchio`` is the reference: the model objects of a ``(robot, params)``
+pair (Pinocchio model and workspace, gains, sensor geometry) are built once (:func:`plant_init`,
+then found by object identity in a small cache) and the integrator runs in Python around
+Pinocchio's ``aba``; ``compiled`` (:mod:`fsw_robot_sim.plant_compiled`) runs the whole exchange
+as one numba call with the closed-form rigid model of :mod:`fsw_robot_sim.symbolic`; the two
+agree at the rounding floor (test_plant_compiled.py). ``plant_step`` never modifies the state it
+is given, so the same inputs give the same outputs.
+
+Integrators (``integrator``), one interface for both engines: ``euler`` (semi-implicit Euler,
+one link acceleration per servo sample; in the Pinocchio engine a fused loop that updates
+preallocated arrays in place), ``heun`` and ``rk4`` (the servo torque held over the step). All
+three extrapolate the axial force with the same linearisation: to first order in ``[q, v]``
+about the state at the start of each exchange (see :class:`_AxialContact`), so switching the
+scheme changes only the integrator. Link-side model (``model``): ``full`` or ``simplified``
+(the interval-simplified symbolic model of ``simplified_model``, for the link dynamics and the
+servo's gravity feedforward).
 
 This module is a pure core (numpy, pinocchio).
 """
@@ -28,6 +36,7 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 import math
 from pathlib import Path
+from typing import Any, Callable, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,7 +49,7 @@ from fsw_robot_sim.ft_sensor import ft_init, ft_step, FtSensorModel, FtSensorSta
 from fsw_robot_sim.ft_sensor import true_wrench
 from fsw_robot_sim.servo import interpolate, interpolator_hold, interpolator_new_setpoint
 from fsw_robot_sim.servo import InterpolatorState, servo_law, ServoGains, ServoState
-from launch_scripts.common.frozen import frozen_new
+from launch_scripts.common.frozen import frozen_new, frozen_replace
 from launch_scripts.common.paramspec import config_file, param
 
 Array = NDArray[np.float64]
@@ -48,6 +57,7 @@ _HISTORY = 16
 #: Axial force to first order in ``[q, v]`` within an exchange: ``(f_ax0, row (12,))``.
 Axial = tuple[float, Array]
 MODELS = ('full', 'simplified')
+ENGINES = ('compiled', 'pinocchio')
 SIMPLIFIED_DEFAULT = 'simplified_linear_weld.json'
 
 
@@ -73,6 +83,12 @@ class PlantParams:
                             desc='fixed-step scheme (euler = semi-implicit, one aba per step)',
                             source='[est: TCP error vs rk4 reference << 0.01 mm, '
                             'test_plant_core.py; RTF in bench/bench_plant.py]')
+    engine: str = param('compiled', unit='', choices=ENGINES,
+                        desc='compiled: the whole exchange as one numba kernel with the '
+                        'closed-form rigid model; pinocchio: the reference, Python around '
+                        'Pinocchio (both take every integrator and model option)',
+                        source='[est: agrees with pinocchio at the rounding floor, '
+                        'test_plant_compiled.py; ~4x faster, bench/bench_plant.py]')
     model: str = param('full', unit='', choices=MODELS,
                        desc='link-side dynamics and gravity feedforward: full (Pinocchio) or '
                        'simplified (interval-simplified symbolic model)',
@@ -213,6 +229,10 @@ class PlantState:
     contact: Contact | None = None
     history: tuple[tuple[float, Array, Array], ...] = field(default=())
     axial: Axial | None = None
+    #: Compiled engine: ``(z, interp, contact, axial)``, the kernel state array whose views are
+    #: ``x``, the servo integral and the sensor filter output, with the objects made from it
+    #: (a state whose fields were replaced by hand is packed again from its fields).
+    packed: tuple[Any, ...] | None = None
 
 
 def simplified_model_path(name: str = '') -> Path:
@@ -271,10 +291,45 @@ class PlantModel:
         self.zero = np.zeros(6)
         self.zero.flags.writeable = False
         self.limits = joint_limits(robot)
+        self.axial = _AxialContact()
         self.euler = _EulerLoop(self, params)
+        self.integrator: Integrator = (self.euler if params.integrator == 'euler' else
+                                       _SchemeLoop(params, params.integrator))
         self.gravity_ff = params.gravity_ff
         self._hold: tuple[Array, Array] | None = None
         self._ff: tuple[InterpolatorState, Array, Array] | None = None
+        self.compiled = None if params.engine == 'pinocchio' else self._compiled(robot, params)
+
+    def _compiled(self, robot: RobotParams, params: PlantParams) -> Any:
+        from fsw_robot_sim.plant_compiled import closed_form_model, CompiledPlant
+        keep = None
+        if params.model == 'simplified':
+            from fsw_robot_sim.simplify import simplified_terms
+            path = simplified_model_path(params.simplified_model)
+            model, keep = simplified_terms(path)
+        else:
+            model = closed_form_model(robot)
+        return CompiledPlant(robot, self.fm, self.gains, self.sensor, self.limits,
+                             h=params.integration_step, ipo_period=params.ipo_period,
+                             gravity_ff=params.gravity_ff,
+                             exchange_steps=max(1, int(round(params.exchange_period
+                                                             / params.integration_step))),
+                             scheme=params.integrator, coupling=params.coupling, model=model,
+                             keep=keep)
+
+    def gravity(self, q: Array) -> Array:
+        """``G(q)`` [N·m] of the engine's link model."""
+        if self.compiled is not None:
+            G: Array = self.compiled.gravity(q)
+            return G
+        return self.fm.gravity(q)
+
+    def static_equilibrium(self, theta: Array) -> Array:
+        """Link position with the motors held at ``theta`` under gravity (engine's model)."""
+        if self.compiled is not None:
+            q: Array = self.compiled.static_equilibrium(theta)
+            return q
+        return self.fm.static_equilibrium(theta)
 
     def hold_coefficients(self, interp: InterpolatorState) -> Array:
         """Reference coefficients (4 × 12) of holding ``interp.q_b`` with zero velocity."""
@@ -380,19 +435,46 @@ def plant_init(robot: RobotParams, params: PlantParams, q0: Array) -> PlantState
                          f'{hi.tolist()}]')
     pm = plant_model(robot, params)
     fm = pm.fm
-    q = fm.static_equilibrium(th)
+    q = pm.static_equilibrium(th)
     tau_hold = fm.K * (th - q)
     g = pm.gains
-    ff = fm.gravity(th) if params.gravity_ff else np.zeros(6)
+    ff = pm.gravity(th) if params.gravity_ff else np.zeros(6)
     with np.errstate(divide='ignore', invalid='ignore'):
         integral = np.where(g.ki > 0.0, (tau_hold - ff) / g.ki, 0.0)
     x = np.concatenate((q, np.zeros(6), th, np.zeros(6)))
     sensor = pm.sensor
-    p, R, V = fm.tool_motion(q, np.zeros(6))
+    interp = interpolator_hold(0.0, th)
+    cp = pm.compiled
+    if cp is None:
+        p, R, V = fm.tool_motion(q, np.zeros(6))
+    else:
+        z = cp.pack(x=x, integral=integral, interp=interp, contact=None, axial=None,
+                    y=np.zeros(6))
+        o = cp.outputs(z)
+        p, V = o[36:39].copy(), o[43:49].copy()
+        R = _rot_from_quat(o[39:43])
     y0 = true_wrench(sensor, np.zeros(6), R @ sensor.R_ST.T, np.array(robot.gravity))
-    return PlantState(k=0, x=x, interp=interpolator_hold(0.0, th),
-                      servo=ServoState(integral=integral),
-                      ft=ft_init(params.ft_seed, y0 + sensor.bias), history=((0.0, p, V[:3]),))
+    state = PlantState(k=0, x=x, interp=interp, servo=ServoState(integral=integral),
+                       ft=ft_init(params.ft_seed, y0 + sensor.bias), history=((0.0, p, V[:3]),))
+    if cp is None:
+        return state
+    return _repacked(cp, state)
+
+
+def _repacked(cp: Any, state: PlantState) -> PlantState:
+    """``state`` with its arrays as views of one kernel state (compiled engine)."""
+    z = cp.state_z(state)
+    x, integral, y = z[0:24], z[24:30], z[149:155]
+    return frozen_replace(state, x=x, servo=ServoState(integral=integral),
+                          ft=frozen_replace(state.ft, y=y),
+                          packed=(z, state.interp, state.contact, state.axial))
+
+
+def _rot_from_quat(quat: Array) -> Array:
+    """Rotation matrix of a unit quaternion ``[x, y, z, w]``."""
+    R: Array = np.array(pin.Quaternion(float(quat[3]), float(quat[0]), float(quat[1]),
+                                       float(quat[2])).toRotationMatrix())
+    return R
 
 
 def _contact(state: PlantState, w: ProcessWrench, coupling: str = 'stiffness') -> Contact:
@@ -449,7 +531,10 @@ def joint_limits(robot: RobotParams) -> tuple[Array, Array, Array]:
 def plant_outputs(robot: RobotParams, params: PlantParams, state: PlantState, *,
                   tau_m: Array | None = None, clamped: bool = False) -> PlantOutputs:
     """Outputs of ``state`` (used for the t = 0 sample; ``plant_step`` returns them too)."""
-    fm = plant_model(robot, params).fm
+    pm = plant_model(robot, params)
+    if pm.compiled is not None:
+        return _compiled_outputs(pm.compiled, params, state, tau_m=tau_m, clamped=clamped)
+    fm = pm.fm
     x = state.x
     q, v, th, thd = x[0:6], x[6:12], x[12:18], x[18:24]
     p_n, quat_n = fm.tool_pose_quat(th)
@@ -465,6 +550,18 @@ def plant_outputs(robot: RobotParams, params: PlantParams, state: PlantState, *,
                         quat_WT=quat, V_WT=V, p_WT_nominal=p_n,
                         quat_WT_nominal=quat_n, F_S_S=state.ft.y.copy(),
                         F_T_T=F, clamped=clamped)
+
+
+def _compiled_outputs(cp: Any, params: PlantParams, state: PlantState, *, tau_m: Array | None,
+                      clamped: bool) -> PlantOutputs:
+    o = cp.outputs(cp.state_z(state))
+    tau = o[12:18]
+    return PlantOutputs(t=state.k * params.integration_step, q=o[0:6], v=o[6:12], tau=tau,
+                        theta=o[18:24], theta_dot=o[24:30],
+                        tau_m=tau.copy() if tau_m is None else tau_m, p_WT=o[36:39],
+                        quat_WT=o[39:43], V_WT=o[43:49], p_WT_nominal=o[49:52],
+                        quat_WT_nominal=o[52:56], F_S_S=state.ft.y.copy(), F_T_T=o[62:68],
+                        clamped=clamped)
 
 
 def plant_step(robot: RobotParams, params: PlantParams, state: PlantState, *,
@@ -499,6 +596,12 @@ def plant_step(robot: RobotParams, params: PlantParams, state: PlantState, *,
         raise ValueError(f'dt = {dt!r} must be a positive whole multiple of integration_step = '
                          f'{h} [s]')
     pm = plant_model(robot, params)
+    if pm.compiled is not None:
+        out_c: PlantOutputs
+        new_c: PlantState
+        out_c, new_c = pm.compiled.step(state, command, wrench, n, dt,
+                                        (PlantOutputs, PlantState))
+        return out_c, new_c
     fm = pm.fm
     t_now = state.k * h
     interp, clamped, last_cmd_t = state.interp, False, state.last_cmd_t
@@ -512,17 +615,13 @@ def plant_step(robot: RobotParams, params: PlantParams, state: PlantState, *,
     # Copy-on-write: the loop updates these arrays in place; ``state`` keeps its own.
     x = state.x.copy()
     integral = state.servo.integral.copy()
-    axial = None
-    if params.integrator == 'euler':
-        tau_m, axial = pm.euler.run(pm, x, integral, interp, contact,
-                                    None if wrench is not None else state.axial, state.k, n)
-    else:
-        tau_m = _run_generic(pm, params, x, integral, interp, contact, state.k, n)
+    tau_m, axial = pm.integrator.run(pm, x, integral, interp, contact,
+                                     None if wrench is not None else state.axial, state.k, n)
     k = state.k + n
     sensor = pm.sensor
     q, v = x[0:6], x[6:12]
     p, quat, V = fm.tool_motion_quat(q, v)
-    F = pm.zero.copy() if contact is None else pm.euler.wrench(contact, p, V[:3])
+    F = pm.zero.copy() if contact is None else pm.axial.wrench(contact, p, V[:3])
     # The sensor orientation only matters for an uncompensated payload weight.
     R_WS = fm.tool_rotation() @ pm.R_TS if sensor.weighs_payload else None
     y, ft = ft_step(sensor, state.ft, F_T_T=F, R_WS=R_WS, gravity_W=pm.gravity_W, dt=dt)
@@ -541,18 +640,114 @@ def plant_step(robot: RobotParams, params: PlantParams, state: PlantState, *,
     return out, new
 
 
-def _run_generic(pm: PlantModel, params: PlantParams, x: Array, integral: Array,
-                 interp: InterpolatorState, contact: Contact | None, k0: int, n: int) -> Array:
-    """``n`` servo samples with ``FlexibleJointModel.step`` (rk4 / heun); updates in place."""
-    fm, g, h = pm.fm, pm.gains, params.integration_step
-    tau_m = pm.zero
-    for i in range(n):
-        q_d, v_d = interpolate(interp, (k0 + i) * h)
-        ff = pm.feedforward_at(interp, (k0 + i) * h)
-        tau_m, integral[:] = servo_law(g, integral, q_d=q_d, v_d=v_d, theta=x[12:18],
-                                       theta_dot=x[18:24], tau_ff=ff, dt=h)
-        x[:] = fm.step(x, tau_m, contact, h, params.integrator)
-    return tau_m
+class Integrator(Protocol):
+    """One plant integrator of the Pinocchio engine (the compiled engine has the same three).
+
+    ``run`` advances ``x = [q, v, θ, θ']`` and the servo integral in place by ``n`` servo
+    samples from sample ``k0``, with the segment ``interp`` and the process ``contact``;
+    ``axial`` is the axial-force linearisation carried from the previous call (None: make one
+    at the first sample). Returns the last motor torque and the linearisation now in use.
+    """
+
+    def run(self, pm: PlantModel, x: Array, integral: Array, interp: InterpolatorState,
+            contact: Contact | None, axial: Axial | None, k0: int,
+            n: int) -> tuple[Array, Axial | None]:
+        """Advance ``x`` and ``integral`` by ``n`` samples (see the class doc)."""
+
+
+class _AxialContact:
+    """The axial force of a linearised contact, shared by every integrator.
+
+    Between process messages ``F_axial = F_ax0 + k_d n·(p_WT − p0) + c_d n·(v_WT − v0)``
+    (clamped at 0). Within an exchange the tool position and velocity along ``n`` are taken to
+    first order about the state at the start of the exchange, ``n·p_WT(q) ≈ n·p_WT(q_s) + j (q
+    − q_s)`` and ``n·v_WT = j v`` with ``j = n J_T(q_s)`` (tool-point Jacobian), which makes the
+    force linear in ``[q, v]``. The linearisation is refreshed at every sample ``k`` that is a
+    multiple of ``exchange_period / integration_step`` (and when a new wrench arrives) and
+    carried in :class:`PlantState`, so a chunked run equals a whole run. The neglected
+    second-order term is ``k_d ½ Δqᵀ H Δq``: about 1e-2 N for the joint motion of one 4 ms
+    exchange under a 7 kN step (1e-6 of the force; the TCP difference to exact kinematics is
+    measured in test_plant_core.py). The published wrench uses exact kinematics
+    (:meth:`wrench`).
+    """
+
+    def __init__(self) -> None:
+        self._contact: Contact | None = None  # contact whose constants are cached (kept alive)
+        self._Nk = np.zeros((2, 3))
+        self._c0 = 0.0
+
+    def linearise(self, fm: FlexibleJointModel, contact: Contact, q: Array) -> Axial:
+        """Axial force ``f_ax0 + row @ [q, v]`` to first order about ``q`` (see class doc)."""
+        self._constants(contact)
+        J = pin.computeFrameJacobian(fm.model, fm.data, q, fm.tool_id, pin.LOCAL_WORLD_ALIGNED)
+        p_s = pin.updateFramePlacement(fm.model, fm.data, fm.tool_id).translation
+        row = (self._Nk @ J[:3]).ravel()    # [k_d n J, c_d n J]
+        return self._c0 + float(self._Nk[0] @ p_s - row[:6] @ q), row
+
+    def _constants(self, contact: Contact) -> None:
+        if self._contact is not contact:
+            assert contact.n_W is not None and contact.p0 is not None
+            assert contact.v0 is not None
+            Nk = self._Nk
+            np.multiply(contact.k_d, contact.n_W, out=Nk[0])
+            np.multiply(contact.c_d, contact.n_W, out=Nk[1])
+            self._c0 = float(-contact.F_T_T[2] - Nk[0] @ contact.p0 - Nk[1] @ contact.v0)
+            self._contact = contact
+
+    def wrench(self, contact: Contact, p_WT: Array, v_WT: Array) -> Array:
+        """``contact_wrench(contact, p_WT, v_WT)`` with the contact's constants cached."""
+        if not contact.linearised:
+            return contact.F_T_T.copy()
+        self._constants(contact)
+        f_axial = self._c0 + float(self._Nk[0] @ p_WT + self._Nk[1] @ v_WT)
+        F = contact.F_T_T.copy()
+        F[2] = -f_axial if f_axial > 0.0 else -0.0
+        return F
+
+
+class _SchemeLoop:
+    """``heun`` / ``rk4``: the servo sampled once per step (its torque held over the step),
+    ``FlexibleJointModel.integrate`` with the axial force of :class:`_AxialContact`."""
+
+    def __init__(self, params: PlantParams, scheme: str) -> None:
+        self.scheme, self.h = scheme, params.integration_step
+        self.m = max(1, int(round(params.exchange_period / self.h)))
+
+    def run(self, pm: PlantModel, x: Array, integral: Array, interp: InterpolatorState,
+            contact: Contact | None, axial: Axial | None, k0: int,
+            n: int) -> tuple[Array, Axial | None]:
+        """Advance ``x``, ``integral`` (in place) by ``n`` samples: last tau_m, linearisation."""
+        fm, g, h = pm.fm, pm.gains, self.h
+        lin = contact is not None and contact.linearised
+        tau_m = pm.zero
+        for i in range(n):
+            t = (k0 + i) * h
+            if lin and (axial is None or (k0 + i) % self.m == 0):
+                assert contact is not None
+                axial = pm.axial.linearise(fm, contact, x[0:6])
+            q_d, v_d = interpolate(interp, t)
+            ff = pm.feedforward_at(interp, t)
+            tau_m, integral[:] = servo_law(g, integral, q_d=q_d, v_d=v_d, theta=x[12:18],
+                                           theta_dot=x[18:24], tau_ff=ff, dt=h)
+            x[:] = fm.integrate(x, tau_m, _wrench_of(contact, axial if lin else None), h,
+                                self.scheme)
+        return np.array(tau_m), axial if lin else None
+
+
+def _wrench_of(contact: Contact | None, axial: Axial | None) -> Callable[[Array], Array | None]:
+    """Tool wrench as a function of the state: held, with the linearised axial force."""
+    if contact is None:
+        return lambda x: None
+    if axial is None:
+        return lambda x: contact.F_T_T
+    f0, row = axial
+
+    def wrench(x: Array) -> Array:
+        F = contact.F_T_T.copy()
+        f = f0 + float(row @ x[0:12])
+        F[2] = -f if f > 0.0 else -0.0
+        return F
+    return wrench
 
 
 class _EulerLoop:
@@ -574,17 +769,8 @@ class _EulerLoop:
     with a saturated joint (|tau_m| > tau_max) is done term by term with ``servo_law``
     (clipping, anti-windup).
 
-    Contact: the extrapolated axial force ``F_ax0 + k_d n·(p_WT − p0) + c_d n·(v_WT − v0)``
-    needs the tool position and velocity along ``n`` at every sample. Within one exchange they
-    are taken to first order about the state at the start of the call, ``n·p_WT(q) ≈ n·p_WT(q_s)
-    + j (q − q_s)`` and ``n·v_WT = j v`` with ``j = n J_T(q_s)`` (tool-point Jacobian), which
-    makes the force one more row of ``E``. The linearisation is refreshed at every sample
-    ``k`` that is a multiple of ``exchange_period / integration_step`` (and when a new wrench
-    arrives) and carried in :class:`PlantState`, so a chunked run equals a whole run. The
-    neglected second-order term is
-    ``k_d ½ Δqᵀ H Δq``: about 1e-2 N for the joint motion of one 4 ms exchange under a 7 kN
-    step (1e-6 of the force; the TCP difference to exact kinematics is measured in
-    test_plant_core.py). The published wrench uses exact kinematics.
+    Contact: the axial force of :class:`_AxialContact` is linear in ``[q, v]`` within an
+    exchange, which makes it one more row of ``E``.
 
     A test checks this loop against ``servo_step`` + ``FlexibleJointModel.step(..., 'euler')``.
     """
@@ -640,9 +826,6 @@ class _EulerLoop:
         self.m = max(1, int(round(params.exchange_period / h)))
         self.Wq = np.zeros((4, 6))
         self.loaded: Array | None = None     # reference coefficients now in E (kept alive)
-        self._contact: Contact | None = None  # contact whose constants are cached (kept alive)
-        self._Nk = np.zeros((2, 3))
-        self._c0 = 0.0
 
     def load(self, W: Array, G_a: Array, G_b: Array) -> None:
         """Write the reference ``W`` (4 × 12, ``[W_q | W_v]``) and the feedforward ``G_a + (G_b
@@ -663,34 +846,6 @@ class _EulerLoop:
         self.Wq[:] = W[:, :6]
         self.G_ab = (G_a, G_b)
         self.loaded = W
-
-    def linearise(self, fm: FlexibleJointModel, contact: Contact, q: Array) -> Axial:
-        """Axial force ``f_ax0 + row @ [q, v]`` to first order about ``q`` (see class doc)."""
-        self._constants(contact)
-        J = pin.computeFrameJacobian(fm.model, fm.data, q, fm.tool_id, pin.LOCAL_WORLD_ALIGNED)
-        p_s = pin.updateFramePlacement(fm.model, fm.data, fm.tool_id).translation
-        row = (self._Nk @ J[:3]).ravel()    # [k_d n J, c_d n J]
-        return self._c0 + float(self._Nk[0] @ p_s - row[:6] @ q), row
-
-    def _constants(self, contact: Contact) -> None:
-        if self._contact is not contact:
-            assert contact.n_W is not None and contact.p0 is not None
-            assert contact.v0 is not None
-            Nk = self._Nk
-            np.multiply(contact.k_d, contact.n_W, out=Nk[0])
-            np.multiply(contact.c_d, contact.n_W, out=Nk[1])
-            self._c0 = float(-contact.F_T_T[2] - Nk[0] @ contact.p0 - Nk[1] @ contact.v0)
-            self._contact = contact
-
-    def wrench(self, contact: Contact, p_WT: Array, v_WT: Array) -> Array:
-        """``contact_wrench(contact, p_WT, v_WT)`` with the contact's constants cached."""
-        if not contact.linearised:
-            return contact.F_T_T.copy()
-        self._constants(contact)
-        f_axial = self._c0 + float(self._Nk[0] @ p_WT + self._Nk[1] @ v_WT)
-        F = contact.F_T_T.copy()
-        F[2] = -f_axial if f_axial > 0.0 else -0.0
-        return F
 
     def run(self, pm: PlantModel, x: Array, integral: Array, interp: InterpolatorState,
             contact: Contact | None, axial: Axial | None, k0: int,
@@ -732,7 +887,7 @@ class _EulerLoop:
                 mode = 2
             if lin and (axial is None or (k0 + i) % m == 0):
                 assert contact is not None
-                axial = self.linearise(fm, contact, q)
+                axial = pm.axial.linearise(fm, contact, q)
                 E[18, 0:12] = axial[1]
                 f_ax0 = axial[0]
             elif lin and i == 0:

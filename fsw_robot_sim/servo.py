@@ -80,6 +80,17 @@ def interpolator_hold(t: float, q: Array) -> InterpolatorState:
     return InterpolatorState(t_a=t, t_b=t, q_a=q.copy(), v_a=z, q_b=q.copy(), v_b=z.copy())
 
 
+def interpolator_segment(t_a: float, t_b: float, q_a: Array, v_a: Array, q_b: Array,
+                         v_b: Array, W: Array) -> InterpolatorState:
+    """Segment whose monomial coefficients ``W`` (4 × 12) were computed elsewhere (the compiled
+    plant computes them with the same operations as ``InterpolatorState.__post_init__``); the
+    arrays are taken as they are, not copied."""
+    s: InterpolatorState = object.__new__(InterpolatorState)
+    s.__dict__.update({'t_a': t_a, 't_b': t_b, 'q_a': q_a, 'v_a': v_a, 'q_b': q_b, 'v_b': v_b,
+                       'W': W})
+    return s
+
+
 def interpolate(s: InterpolatorState, t: float) -> tuple[Array, Array]:
     """Setpoint ``(q_d, v_d)`` at time ``t`` (Hermite on ``[t_a, t_b]``, then hold)."""
     T = s.t_b - s.t_a

@@ -440,14 +440,26 @@ def simplified_dynamics(path: str | Path) -> Dynamics:
     """
     p = Path(path)
     doc = json.loads(p.read_text())
-    if doc.get('format') != FORMAT:
-        raise ValueError(f'{p}: format {doc.get("format")!r}; allowed: {FORMAT!r}')
-    model = symbolic.model_from_json(doc['model'])
-    keep = {n: [tuple(int(x) for x in m) for m in e['kept']] for n, e in doc['elements'].items()}
+    model, keep = _simplified_terms(p, doc)
     dyn = Dynamics(model, keep, label='simplified')
     dyn.error_bound = np.asarray(doc['torque_error_bound'])  # type: ignore[attr-defined]
     dyn.domain = Domain.from_json(doc['domain'])  # type: ignore[attr-defined]
     return dyn
+
+
+def simplified_terms(path: str | Path) -> tuple[SymbolicModel, dict[str, list[Mono]]]:
+    """The full model of a simplified-model file and the monomials kept of each element."""
+    p = Path(path)
+    return _simplified_terms(p, json.loads(p.read_text()))
+
+
+def _simplified_terms(p: Path, doc: Mapping[str, Any]
+                      ) -> tuple[SymbolicModel, dict[str, list[Mono]]]:
+    if doc.get('format') != FORMAT:
+        raise ValueError(f'{p}: format {doc.get("format")!r}; allowed: {FORMAT!r}')
+    model = symbolic.model_from_json(doc['model'])
+    keep = {n: [tuple(int(x) for x in m) for m in e['kept']] for n, e in doc['elements'].items()}
+    return model, keep
 
 
 def element_values(model: SymbolicModel, keep: Mapping[str, Sequence[Mono]] | None,

@@ -1,5 +1,6 @@
-"""Plant core: rest, static deflection vs J K^-1 J^T, disturbance rejection, chunking, sensor,
-the fast Euler loop vs its reference, integrator accuracy, purity, the simplified model."""
+"""Plant core: rest, static deflection vs J K^-1 J^T, disturbance rejection, chunking, sensor
+(on both engines); the Pinocchio engine's fast Euler loop vs its reference, integrator accuracy,
+purity, the simplified model."""
 
 from __future__ import annotations
 
@@ -18,7 +19,9 @@ from fsw_robot_sim.servo import interpolate, interpolator_new_setpoint, servo_st
 from launch_scripts.common.paramspec import build
 
 ROBOT = load_robot_params()
-QUIET = PlantParams(ft_noise_force=0.0, ft_noise_torque=0.0, coupling='stiffness_damping')
+QUIET = PlantParams(ft_noise_force=0.0, ft_noise_torque=0.0, coupling='stiffness_damping',
+                    engine='pinocchio')
+ENGINES = ('pinocchio', 'compiled')
 F7 = np.array([0.0, 0.0, -7000.0, 0.0, 0.0, 0.0])
 
 
@@ -31,22 +34,26 @@ def _run(pp, s, n, **kw):
     return outs, s
 
 
-def test_plant_without_command_stays_at_rest_in_its_gravity_equilibrium():
-    s = plant_init(ROBOT, QUIET, np.array(QUIET.initial_q))
-    o0 = plant_outputs(ROBOT, QUIET, s)
-    outs, _ = _run(QUIET, s, 250)
+@pytest.mark.parametrize('engine', ENGINES)
+def test_plant_without_command_stays_at_rest_in_its_gravity_equilibrium(engine):
+    pp = replace(QUIET, engine=engine)
+    s = plant_init(ROBOT, pp, np.array(pp.initial_q))
+    o0 = plant_outputs(ROBOT, pp, s)
+    outs, _ = _run(pp, s, 250)
     assert np.max(np.abs(outs[-1].q - o0.q)) < 1e-10
-    assert np.allclose(outs[-1].theta, QUIET.initial_q, atol=1e-12)
+    assert np.allclose(outs[-1].theta, pp.initial_q, atol=1e-12)
     sag = o0.p_WT_nominal - o0.p_WT
     print(f'gravity sag of the TCP [mm]: {sag * 1e3}')
     assert 0.0 < sag[2] < 5e-3
 
 
-def test_static_deflection_under_7_kn_matches_the_joint_compliance_within_1_percent():
-    s = plant_init(ROBOT, QUIET, np.array(QUIET.initial_q))
-    o0 = plant_outputs(ROBOT, QUIET, s)
-    outs, _ = _run(QUIET, s, 750, wrench=ProcessWrench(t=0.0, F_T_T=F7))
-    fm = flexible_model(ROBOT, QUIET.friction_vel)
+@pytest.mark.parametrize('engine', ENGINES)
+def test_static_deflection_under_7_kn_matches_the_joint_compliance_within_1_percent(engine):
+    pp = replace(QUIET, engine=engine)
+    s = plant_init(ROBOT, pp, np.array(pp.initial_q))
+    o0 = plant_outputs(ROBOT, pp, s)
+    outs, _ = _run(pp, s, 750, wrench=ProcessWrench(t=0.0, F_T_T=F7))
+    fm = flexible_model(ROBOT, pp.friction_vel)
     J = pin.computeFrameJacobian(fm.model, fm.data, o0.q, fm.tool_id, pin.LOCAL_WORLD_ALIGNED)
     Jl = pin.computeFrameJacobian(fm.model, fm.data, o0.q, fm.tool_id, pin.LOCAL)
     predicted = J[:3] @ (Jl.T @ F7 / fm.K)
@@ -56,15 +63,17 @@ def test_static_deflection_under_7_kn_matches_the_joint_compliance_within_1_perc
     assert np.linalg.norm(measured - predicted) < 0.01 * np.linalg.norm(predicted)
 
 
-def test_a_wrench_step_is_rejected_by_the_servo_with_a_documented_transient():
-    s = plant_init(ROBOT, QUIET, np.array(QUIET.initial_q))
-    o0 = plant_outputs(ROBOT, QUIET, s)
-    outs, _ = _run(QUIET, s, 750, wrench=ProcessWrench(t=0.0, F_T_T=F7))
+@pytest.mark.parametrize('engine', ENGINES)
+def test_a_wrench_step_is_rejected_by_the_servo_with_a_documented_transient(engine):
+    pp = replace(QUIET, engine=engine)
+    s = plant_init(ROBOT, pp, np.array(pp.initial_q))
+    o0 = plant_outputs(ROBOT, pp, s)
+    outs, _ = _run(pp, s, 750, wrench=ProcessWrench(t=0.0, F_T_T=F7))
     z = np.array([o.p_WT[2] - o0.p_WT[2] for o in outs])
     th_err = np.array([np.max(np.abs(o.theta - o0.theta)) for o in outs])
     final = z[-1]
     settled = np.nonzero(np.abs(z - final) > 0.05 * abs(final))[0]
-    t_settle = (settled[-1] + 1) * QUIET.exchange_period if settled.size else 0.0
+    t_settle = (settled[-1] + 1) * pp.exchange_period if settled.size else 0.0
     print(f'7 kN step: TCP z final {final * 1e3:.3f} mm, peak {z.max() * 1e3:.3f} mm '
           f'(overshoot {100 * (z.max() / final - 1):.0f} %), 5 % settling {t_settle:.3f} s, '
           f'motor error peak {th_err.max() * 1e3:.3f} mrad, final {th_err[-1] * 1e6:.3f} urad')
@@ -72,21 +81,25 @@ def test_a_wrench_step_is_rejected_by_the_servo_with_a_documented_transient():
     assert th_err[-1] < 1e-5
 
 
-def test_chunked_exchange_equals_one_long_step():
-    s = plant_init(ROBOT, QUIET, np.array(QUIET.initial_q))
-    cmd = JointCommand(t=0.0, q=np.array(QUIET.initial_q) + 0.001, v=np.zeros(6))
+@pytest.mark.parametrize('engine', ENGINES)
+def test_chunked_exchange_equals_one_long_step(engine):
+    pp = replace(QUIET, engine=engine)
+    s = plant_init(ROBOT, pp, np.array(pp.initial_q))
+    cmd = JointCommand(t=0.0, q=np.array(pp.initial_q) + 0.001, v=np.zeros(6))
     w = ProcessWrench(t=0.0, F_T_T=F7, k_d=5e6, c_d=1e4, n_W=np.array([0.0, 0.0, -1.0]))
-    o1, s1 = plant_step(ROBOT, QUIET, s, command=cmd, wrench=w, dt=0.004)
-    o2, _ = plant_step(ROBOT, QUIET, s1, command=None, wrench=None, dt=0.004)
-    o, _ = plant_step(ROBOT, QUIET, s, command=cmd, wrench=w, dt=0.008)
+    o1, s1 = plant_step(ROBOT, pp, s, command=cmd, wrench=w, dt=0.004)
+    o2, _ = plant_step(ROBOT, pp, s1, command=None, wrench=None, dt=0.004)
+    o, _ = plant_step(ROBOT, pp, s, command=cmd, wrench=w, dt=0.008)
     assert np.array_equal(o.q, o2.q) and np.array_equal(o.theta, o2.theta)
 
 
+@pytest.mark.parametrize('engine', ENGINES)
 @pytest.mark.parametrize('coupling, use_k, use_c', [('stiffness', 1.0, 0.0),
                                                     ('stiffness_damping', 1.0, 1.0),
                                                     ('hold', 0.0, 0.0)])
-def test_axial_force_is_extrapolated_from_the_pose_the_wrench_answered(coupling, use_k, use_c):
-    pp = replace(QUIET, coupling=coupling)
+def test_axial_force_is_extrapolated_from_the_pose_the_wrench_answered(coupling, use_k, use_c,
+                                                                       engine):
+    pp = replace(QUIET, coupling=coupling, engine=engine)
     s = plant_init(ROBOT, pp, np.array(pp.initial_q))
     o0 = plant_outputs(ROBOT, pp, s)
     n = np.array([0.0, 0.0, -1.0])
@@ -99,8 +112,9 @@ def test_axial_force_is_extrapolated_from_the_pose_the_wrench_answered(coupling,
         assert -o.F_T_T[2] < 7000.0  # the tool moved up, out of the material
 
 
-def test_ft_sensor_is_reproducible_from_its_seed_and_measures_the_tool_weight():
-    pp = PlantParams(ft_compensate_weight=False)
+@pytest.mark.parametrize('engine', ENGINES)
+def test_ft_sensor_is_reproducible_from_its_seed_and_measures_the_tool_weight(engine):
+    pp = PlantParams(ft_compensate_weight=False, engine=engine)
     s = plant_init(ROBOT, pp, np.array(pp.initial_q))
     a, _ = _run(pp, s, 50)
     b, _ = _run(pp, s, 50)
@@ -114,17 +128,19 @@ def test_ft_sensor_is_reproducible_from_its_seed_and_measures_the_tool_weight():
     assert 0.5 < np.std(fa[:, 0]) < 3.0
 
 
-def test_bad_arguments_are_refused_with_the_name_value_and_range():
-    s = plant_init(ROBOT, QUIET, np.array(QUIET.initial_q))
+@pytest.mark.parametrize('engine', ENGINES)
+def test_bad_arguments_are_refused_with_the_name_value_and_range(engine):
+    pp = replace(QUIET, engine=engine)
+    s = plant_init(ROBOT, pp, np.array(pp.initial_q))
     with pytest.raises(ValueError, match='dt = 0.0035 must be a positive whole multiple'):
-        plant_step(ROBOT, QUIET, s, command=None, wrench=None, dt=0.0035)
+        plant_step(ROBOT, pp, s, command=None, wrench=None, dt=0.0035)
     with pytest.raises(ValueError, match='exchange_period = 0.0045 must be a whole multiple'):
         build(PlantParams, {'exchange_period': 0.0045})
     with pytest.raises(ValueError, match='q0 = .* is outside the joint limits'):
-        plant_init(ROBOT, QUIET, np.array([4.0, 0, 0, 0, 0, 0]))
+        plant_init(ROBOT, pp, np.array([4.0, 0, 0, 0, 0, 0]))
     with pytest.raises(ValueError, match=r'command.q = \[nan'):
-        plant_step(ROBOT, QUIET, s, command=JointCommand(t=0.0, q=np.full(6, np.nan),
-                                                         v=np.zeros(6)), wrench=None, dt=0.004)
+        plant_step(ROBOT, pp, s, command=JointCommand(t=0.0, q=np.full(6, np.nan),
+                                                      v=np.zeros(6)), wrench=None, dt=0.004)
 
 
 def _reference_loop(pp, n_ex, *, scheme, sub, contact_of):
@@ -206,13 +222,15 @@ def test_euler_default_stays_near_a_tight_reference_through_a_7_kn_contact_step(
     assert err['rk4'][0] < 0.1e-6 < err['heun'][0] < err['euler'][0]
 
 
-def test_plant_step_does_not_modify_the_state_it_is_given():
-    s = plant_init(ROBOT, QUIET, np.array(QUIET.initial_q))
+@pytest.mark.parametrize('engine', ENGINES)
+def test_plant_step_does_not_modify_the_state_it_is_given(engine):
+    pp = replace(QUIET, engine=engine)
+    s = plant_init(ROBOT, pp, np.array(pp.initial_q))
     w = ProcessWrench(t=0.0, F_T_T=F7, k_d=5e6, c_d=1e4, n_W=N_W)
-    cmd = JointCommand(t=0.0, q=np.array(QUIET.initial_q) + 0.001, v=np.zeros(6))
+    cmd = JointCommand(t=0.0, q=np.array(pp.initial_q) + 0.001, v=np.zeros(6))
     x0, i0 = s.x.copy(), s.servo.integral.copy()
-    o1, s1 = plant_step(ROBOT, QUIET, s, command=cmd, wrench=w, dt=0.004)
-    o2, s2 = plant_step(ROBOT, QUIET, s, command=cmd, wrench=w, dt=0.004)
+    o1, s1 = plant_step(ROBOT, pp, s, command=cmd, wrench=w, dt=0.004)
+    o2, s2 = plant_step(ROBOT, pp, s, command=cmd, wrench=w, dt=0.004)
     assert np.array_equal(s.x, x0) and np.array_equal(s.servo.integral, i0)
     assert np.array_equal(o1.p_WT, o2.p_WT) and np.array_equal(s1.x, s2.x)
     assert s1.x is not s.x

@@ -81,7 +81,7 @@ def test_sensor_without_orientation_is_refused_only_when_the_payload_weight_ente
 
 
 def test_plant_step_objects_equal_their_init_built_copies_field_by_field():
-    robot, pp = load_robot_params(), PlantParams()
+    robot, pp = load_robot_params(), PlantParams(engine='pinocchio')
     for cls in (PlantOutputs, PlantState):
         # The fast constructor skips __init__: it is only valid without a __post_init__.
         assert not hasattr(cls, '__post_init__')

@@ -12,6 +12,11 @@ across such machines. It must be set before numpy loads OpenBLAS: the venv's
 ``fsw_cell_env.pth`` does it at interpreter start (the same rule, inline; a test compares them);
 :func:`apply_defaults` does it for child processes. Set ``OPENBLAS_CORETYPE`` yourself to choose
 otherwise.
+
+The venv's ``fsw_cell_env.pth`` also points numba's on-disk cache at ``<venv>/var/cache/numba``
+(``NUMBA_CACHE_DIR``, unless set): reinstalling the package replaces its directory, and with
+it a cache kept next to the sources, so the compiled plant kernels would be compiled again
+after every install.
 """
 
 from __future__ import annotations
