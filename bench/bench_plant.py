@@ -1,17 +1,19 @@
-"""Benchmark: plant core real-time factor, 10 s in the weld posture at 1 kHz (JSON on stdout).
+"""Benchmark: plant core real-time factor of both engines, compile and start-up cost of the
+compiled one, disk cost of numba (JSON on stdout).
 
-The plant holds the weld posture under a 7 kN linearised contact wrench (k_d = 5 N/um). Also
-times, in the same run, the raw Pinocchio calls the plant makes for the same simulated time, to
-give the overhead ratio (plant wall time / raw Pinocchio wall time):
+Inputs (10 s of sim time each, weld posture, 1 kHz servo, 4 ms exchanges):
 
-- ``rk4`` / ``heun``: per derivative FK (contact kinematics) + aba; gravity per servo sample;
-- ``euler``: one aba per servo sample; per exchange the tool Jacobian (contact linearisation),
-  the FK of the outputs (link and motor side).
+- ``weld``: the weld's input pattern, as the direct composition and the node graph drive the
+  plant: a new IPO setpoint every exchange (IPO_FAST, A1 turning at 500 mm/min at the TCP) and a
+  new linearised 7 kN wrench every exchange;
+- ``hold``: one linearised 7 kN wrench at the start, then no new input (the plant holds).
 
-``euler_simplified`` is the ``model: simplified`` option (symbolic link dynamics, no raw
-Pinocchio equivalent). ``euler_weld_io`` is the weld's input pattern: a new IPO setpoint every
-12 ms (A1 turning at 500 mm/min at the TCP) and a new linearised wrench every exchange, as the
-direct composition and the node graph drive the plant.
+``rk4`` / ``heun`` / ``simplified`` are the other integrators and the simplified link model
+under weld inputs (2 s). Ratios (``compiled_speedup``) are taken within this one run.
+``start`` runs fresh interpreters: ``first_compile_s`` with an empty numba cache (what a fresh
+install pays once, in ``make install``), ``cached_s`` with the cache warm; both from
+interpreter start to the first exchange done, ``import_numba_s`` the part of it that importing
+numba takes. ``disk_mb``: numba and llvmlite in the venv, and the kernel cache.
 
 Run it with ``make bench`` (installs the tree first) or ``PYTHONPATH=. python
 bench/bench_plant.py``: a plain ``python bench/bench_plant.py`` imports the installed copy of
@@ -22,25 +24,50 @@ from __future__ import annotations
 
 from dataclasses import replace
 import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
-import pinocchio as pin
 
 from fsw_robot_sim.description import load_robot_params
-from fsw_robot_sim.dynamics import flexible_model
 from fsw_robot_sim.plant import JointCommand, plant_init, plant_step, PlantParams
 from fsw_robot_sim.plant import ProcessWrench
 
 SIM_TIME = 10.0
+F7 = np.array([0.0, 0.0, -7000.0, 0.0, 0.0, 0.0])
+N_W = np.array([0.0, 0.0, -1.0])
 
 
-def run(pp: PlantParams) -> float:
+def run_weld(pp: PlantParams, sim_time: float = SIM_TIME) -> float:
+    """Wall time [s] of ``sim_time`` under weld inputs (inputs built before timing)."""
+    robot = load_robot_params()
+    q0 = np.array(pp.initial_q)
+    s = plant_init(robot, pp, q0)
+    n = int(round(sim_time / pp.exchange_period))
+    w_a1 = (0.5 / 60.0) / 1.8  # [rad/s]: 500 mm/min at 1.8 m from the A1 axis
+    v = np.array([w_a1, 0.0, 0.0, 0.0, 0.0, 0.0])
+    cmds = [JointCommand(t=i * pp.exchange_period,
+                         q=q0 + v * (i * pp.exchange_period + pp.ipo_period), v=v)
+            for i in range(n)]
+    wrenches = [ProcessWrench(t=i * pp.exchange_period, F_T_T=F7, k_d=5e6, c_d=1e4, n_W=N_W)
+                for i in range(n)]
+    t0 = time.perf_counter()
+    for i in range(n):
+        _, s = plant_step(robot, pp, s, command=cmds[i], wrench=wrenches[i],
+                          dt=pp.exchange_period)
+    return time.perf_counter() - t0
+
+
+def run_hold(pp: PlantParams, sim_time: float = SIM_TIME) -> float:
+    """Wall time [s] of ``sim_time`` holding the posture under one 7 kN wrench."""
     robot = load_robot_params()
     s = plant_init(robot, pp, np.array(pp.initial_q))
-    w = ProcessWrench(t=0.0, F_T_T=np.array([0.0, 0.0, -7000.0, 0.0, 0.0, 0.0]), k_d=5e6,
-                      c_d=1e4, n_W=np.array([0.0, 0.0, -1.0]))
-    n = int(round(SIM_TIME / pp.exchange_period))
+    w = ProcessWrench(t=0.0, F_T_T=F7, k_d=5e6, c_d=1e4, n_W=N_W)
+    n = int(round(sim_time / pp.exchange_period))
     t0 = time.perf_counter()
     for i in range(n):
         _, s = plant_step(robot, pp, s, command=None, wrench=w if i == 0 else None,
@@ -48,70 +75,83 @@ def run(pp: PlantParams) -> float:
     return time.perf_counter() - t0
 
 
-def run_weld_io(pp: PlantParams) -> float:
-    robot = load_robot_params()
-    q0 = np.array(pp.initial_q)
-    s = plant_init(robot, pp, q0)
-    n = int(round(SIM_TIME / pp.exchange_period))
-    per_ipo = max(1, int(round(pp.ipo_period / pp.exchange_period)))
-    w_a1 = (0.5 / 60.0) / 1.8  # [rad/s]: 500 mm/min at 1.8 m from the A1 axis
-    F = np.array([0.0, 0.0, -7000.0, 0.0, 0.0, 0.0])
-    n_W = np.array([0.0, 0.0, -1.0])
-    t0 = time.perf_counter()
-    for i in range(n):
-        t = i * pp.exchange_period
-        cmd = None
-        if i % per_ipo == 0:
-            v = np.array([w_a1, 0, 0, 0, 0, 0])
-            cmd = JointCommand(t=t, q=q0 + v * (t + pp.ipo_period), v=v)
-        w = ProcessWrench(t=t, F_T_T=F, k_d=5e6, c_d=1e4, n_W=n_W)
-        _, s = plant_step(robot, pp, s, command=cmd, wrench=w, dt=pp.exchange_period)
-    return time.perf_counter() - t0
+_START = '''
+import time
+t0 = time.perf_counter()
+import numba
+t1 = time.perf_counter()
+import numpy as np
+from fsw_robot_sim.description import load_robot_params
+from fsw_robot_sim.plant import plant_init, plant_step, PlantParams
+robot, pp = load_robot_params(), PlantParams(engine='compiled')
+s = plant_init(robot, pp, np.array(pp.initial_q))
+plant_step(robot, pp, s, command=None, wrench=None, dt=pp.exchange_period)
+print(time.perf_counter() - t0, t1 - t0)
+'''
 
 
-def raw_pinocchio(pp: PlantParams, evals_per_step: int) -> float:
-    fm = flexible_model(load_robot_params(), pp.friction_vel)
-    m, d = fm.model, fm.data
-    q, v, tau = np.array(pp.initial_q), np.zeros(6), np.zeros(6)
-    steps = int(round(SIM_TIME / pp.integration_step))
-    exchanges = int(round(SIM_TIME / pp.exchange_period))
-    euler = pp.integrator == 'euler'
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        for _ in range(evals_per_step):
-            if not euler:
-                pin.forwardKinematics(m, d, q, v)
-            pin.aba(m, d, q, v, tau, fm.fext)
-        if not euler:
-            pin.computeGeneralizedGravity(m, d, q)
-    for _ in range(exchanges):
-        if euler:
-            pin.computeFrameJacobian(m, d, q, fm.tool_id, pin.LOCAL_WORLD_ALIGNED)
-        pin.forwardKinematics(m, d, q, v)
-        pin.forwardKinematics(m, d, q)
-    return time.perf_counter() - t0
+def start_times() -> dict[str, float]:
+    """Interpreter start to the first compiled exchange: empty cache, then warm cache."""
+    out: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        env.pop('NUMBA_DISABLE_JIT', None)
+        for key in ('first_compile_s', 'cached_s'):
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, '-c', _START], env=env, check=True,
+                                 capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            inner, numba_import = (float(x) for x in res.stdout.split())
+            out[key] = round(inner, 2)
+            out[key.replace('_s', '_process_s')] = round(wall, 2)
+            out['import_numba_s'] = round(numba_import, 2)
+    return out
+
+
+def _du(path: Path) -> float:
+    return sum(f.stat().st_size for f in path.rglob('*') if f.is_file()) / 1e6
+
+
+def disk() -> dict[str, float]:
+    """Size [MB] of numba, llvmlite and the kernel cache."""
+    import llvmlite
+    import numba
+    out = {'numba': _du(Path(numba.__file__).parent),
+           'llvmlite': _du(Path(llvmlite.__file__).parent)}
+    cache = os.environ.get('NUMBA_CACHE_DIR')
+    if cache and Path(cache).is_dir():
+        out['kernel_cache'] = _du(Path(cache))
+    return {k: round(v, 1) for k, v in out.items()}
+
+
+def _entry(wall: float, sim_time: float, exchange_period: float) -> dict[str, float]:
+    return {'wall_s': round(wall, 3), 'real_time_factor': round(sim_time / wall, 1),
+            'us_per_exchange': round(wall / (sim_time / exchange_period) * 1e6, 1)}
 
 
 def main() -> None:
-    out: dict[str, object] = {'sim_time_s': SIM_TIME, 'servo_rate_hz': 1000}
-    for scheme, evals in (('rk4', 4), ('heun', 2), ('euler', 1)):
-        pp = replace(PlantParams(), integrator=scheme)
-        run(replace(pp, exchange_period=0.1))  # warm-up: model build and caches
-        wall = run(pp)
-        raw = raw_pinocchio(pp, evals)
-        out[scheme] = {'wall_s': round(wall, 3), 'real_time_factor': round(SIM_TIME / wall, 2),
-                       'raw_pinocchio_s': round(raw, 3), 'overhead_ratio': round(wall / raw, 2)}
-    pp = replace(PlantParams(), model='simplified')
-    run(replace(pp, exchange_period=0.1))
-    wall = run(pp)
-    out['euler_simplified'] = {'wall_s': round(wall, 3),
-                               'real_time_factor': round(SIM_TIME / wall, 2)}
-    pp = PlantParams()
-    run_weld_io(replace(pp, exchange_period=0.1))
-    wall = run_weld_io(pp)
-    out['euler_weld_io'] = {'wall_s': round(wall, 3),
-                            'real_time_factor': round(SIM_TIME / wall, 2)}
-    out['target_real_time_factor'] = 20.0
+    out: dict[str, object] = {'sim_time_s': SIM_TIME, 'servo_rate_hz': 1000,
+                              'exchange_period_s': 0.004}
+    pps = {e: PlantParams(engine=e) for e in ('compiled', 'pinocchio')}
+    for pp in pps.values():
+        run_weld(pp, 0.1)  # warm-up: model build, kernel load
+    for case, fn in (('weld', run_weld), ('hold', run_hold)):
+        walls = {e: fn(pp) for e, pp in pps.items()}
+        out[case] = {e: _entry(w, SIM_TIME, 0.004) for e, w in walls.items()}
+        out[case]['compiled_speedup'] = round(walls['pinocchio'] / walls['compiled'], 2)
+    short = 2.0
+    for case, change in (('rk4', {'integrator': 'rk4'}), ('heun', {'integrator': 'heun'}),
+                         ('simplified', {'model': 'simplified'})):
+        walls = {}
+        for e, pp in pps.items():
+            p = replace(pp, **change)
+            run_weld(p, 0.1)
+            walls[e] = run_weld(p, short)
+        out[case] = {e: _entry(w, short, 0.004) for e, w in walls.items()}
+        out[case]['compiled_speedup'] = round(walls['pinocchio'] / walls['compiled'], 2)
+    out['target_real_time_factor'] = 100.0
+    out['start'] = start_times()
+    out['disk_mb'] = disk()
     print(json.dumps(out))
 
 

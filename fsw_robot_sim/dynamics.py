@@ -13,8 +13,8 @@ tool (tool frame, about the TCP). The link side is solved with Pinocchio's ``aba
 enters as an external force on joint 6, moved from the tool frame to the joint frame), so no
 Jacobian is formed.
 
-Between process messages the axial force is extrapolated with the contact linearisation
-(DESIGN.md §3)::
+Between process messages the axial force is extrapolated with the contact linearisation the
+process publishes with each wrench::
 
     F_axial(t) = max(0, F_axial0 + k_d n_W·(p_WT(t) - p0) + c_d n_W·(v_WT(t) - v0))
     F_T_T[2]   = -F_axial                                     (other components held)

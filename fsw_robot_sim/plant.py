@@ -27,7 +27,7 @@ scheme changes only the integrator. Link-side model (``model``): ``full`` or ``s
 (the interval-simplified symbolic model of ``simplified_model``, for the link dynamics and the
 servo's gravity feedforward).
 
-This module is a pure core (numpy, pinocchio).
+This module is a pure core (numpy, pinocchio; numba in the compiled engine).
 """
 
 from __future__ import annotations
@@ -80,7 +80,8 @@ class PlantParams:
                           source='[est: measured in test_cell.py: stiffness 0.75 N RMS, hold '
                           '1.9 N, stiffness_damping 82 N vs the process every 1 ms]')
     integrator: str = param('euler', unit='', choices=SCHEMES,
-                            desc='fixed-step scheme (euler = semi-implicit, one aba per step)',
+                            desc='fixed-step scheme (euler = semi-implicit, one link '
+                            'acceleration per step; heun, rk4: servo torque held over the step)',
                             source='[est: TCP error vs rk4 reference << 0.01 mm, '
                             'test_plant_core.py; RTF in bench/bench_plant.py]')
     engine: str = param('compiled', unit='', choices=ENGINES,
@@ -481,7 +482,7 @@ def _contact(state: PlantState, w: ProcessWrench, coupling: str = 'stiffness') -
     F = _check_vec('wrench.F_T_T', w.F_T_T, 6).copy()
     # The process's rate term acts through its filtered plunge-rate estimate, so extrapolating
     # with c_d times the raw tool velocity over-damps the contact and departs from a process
-    # evaluated every step (DESIGN.md §3); 'stiffness' uses k_d only (measured, see PlantParams).
+    # evaluated every step; 'stiffness' uses k_d only (measured, see PlantParams).
     c_d = float(w.c_d) if coupling == 'stiffness_damping' else 0.0
     k_d = 0.0 if coupling == 'hold' else float(w.k_d)
     if w.n_W is None or (k_d == 0.0 and c_d == 0.0):
