@@ -49,7 +49,7 @@ from fsw_robot_sim.ft_sensor import ft_init, ft_step, FtSensorModel, FtSensorSta
 from fsw_robot_sim.ft_sensor import true_wrench
 from fsw_robot_sim.servo import interpolate, interpolator_hold, interpolator_new_setpoint
 from fsw_robot_sim.servo import InterpolatorState, servo_law, ServoGains, ServoState
-from launch_scripts.common.frozen import frozen_new, frozen_replace
+from launch_scripts.common.frozen import frozen_new
 from launch_scripts.common.paramspec import config_file, param
 
 Array = NDArray[np.float64]
@@ -449,33 +449,14 @@ def plant_init(robot: RobotParams, params: PlantParams, q0: Array) -> PlantState
     if cp is None:
         p, R, V = fm.tool_motion(q, np.zeros(6))
     else:
-        z = cp.pack(x=x, integral=integral, interp=interp, contact=None, axial=None,
-                    y=np.zeros(6))
-        o = cp.outputs(z)
-        p, V = o[36:39].copy(), o[43:49].copy()
-        R = _rot_from_quat(o[39:43])
+        p, R, V = cp.initial_motion(x=x, integral=integral, interp=interp)
     y0 = true_wrench(sensor, np.zeros(6), R @ sensor.R_ST.T, np.array(robot.gravity))
     state = PlantState(k=0, x=x, interp=interp, servo=ServoState(integral=integral),
                        ft=ft_init(params.ft_seed, y0 + sensor.bias), history=((0.0, p, V[:3]),))
     if cp is None:
         return state
-    return _repacked(cp, state)
-
-
-def _repacked(cp: Any, state: PlantState) -> PlantState:
-    """``state`` with its arrays as views of one kernel state (compiled engine)."""
-    z = cp.state_z(state)
-    x, integral, y = z[0:24], z[24:30], z[149:155]
-    return frozen_replace(state, x=x, servo=ServoState(integral=integral),
-                          ft=frozen_replace(state.ft, y=y),
-                          packed=(z, state.interp, state.contact, state.axial))
-
-
-def _rot_from_quat(quat: Array) -> Array:
-    """Rotation matrix of a unit quaternion ``[x, y, z, w]``."""
-    R: Array = np.array(pin.Quaternion(float(quat[3]), float(quat[0]), float(quat[1]),
-                                       float(quat[2])).toRotationMatrix())
-    return R
+    new: PlantState = cp.with_views(state)
+    return new
 
 
 def _contact(state: PlantState, w: ProcessWrench, coupling: str = 'stiffness') -> Contact:
@@ -534,7 +515,10 @@ def plant_outputs(robot: RobotParams, params: PlantParams, state: PlantState, *,
     """Outputs of ``state`` (used for the t = 0 sample; ``plant_step`` returns them too)."""
     pm = plant_model(robot, params)
     if pm.compiled is not None:
-        return _compiled_outputs(pm.compiled, params, state, tau_m=tau_m, clamped=clamped)
+        out: PlantOutputs = pm.compiled.plant_outputs(
+            state, t=state.k * params.integration_step, tau_m=tau_m, clamped=clamped,
+            cls=PlantOutputs)
+        return out
     fm = pm.fm
     x = state.x
     q, v, th, thd = x[0:6], x[6:12], x[12:18], x[18:24]
@@ -551,18 +535,6 @@ def plant_outputs(robot: RobotParams, params: PlantParams, state: PlantState, *,
                         quat_WT=quat, V_WT=V, p_WT_nominal=p_n,
                         quat_WT_nominal=quat_n, F_S_S=state.ft.y.copy(),
                         F_T_T=F, clamped=clamped)
-
-
-def _compiled_outputs(cp: Any, params: PlantParams, state: PlantState, *, tau_m: Array | None,
-                      clamped: bool) -> PlantOutputs:
-    o = cp.outputs(cp.state_z(state))
-    tau = o[12:18]
-    return PlantOutputs(t=state.k * params.integration_step, q=o[0:6], v=o[6:12], tau=tau,
-                        theta=o[18:24], theta_dot=o[24:30],
-                        tau_m=tau.copy() if tau_m is None else tau_m, p_WT=o[36:39],
-                        quat_WT=o[39:43], V_WT=o[43:49], p_WT_nominal=o[49:52],
-                        quat_WT_nominal=o[52:56], F_S_S=state.ft.y.copy(), F_T_T=o[62:68],
-                        clamped=clamped)
 
 
 def plant_step(robot: RobotParams, params: PlantParams, state: PlantState, *,

@@ -32,6 +32,7 @@ from fsw_robot_sim.dynamics import Contact, FlexibleJointModel
 from fsw_robot_sim.ft_sensor import _noise_block, FtSensorModel, FtSensorState
 from fsw_robot_sim.servo import interpolator_segment, InterpolatorState, ServoGains, ServoState
 from fsw_robot_sim.symbolic import Mono, SymbolicModel
+from launch_scripts.common.frozen import frozen_replace
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -300,14 +301,42 @@ class CompiledPlant:
         return self.pack(x=state.x, integral=state.servo.integral, interp=state.interp,
                          contact=state.contact, axial=state.axial, y=state.ft.y)
 
-    def outputs(self, z: Array) -> Array:
-        """Kernel output array of the state ``z`` (sensor slot: the filter output in ``z``)."""
+    def outputs(self, z: Array) -> tuple[Array, Array]:
+        """Kernel output array of the state ``z`` (sensor slot: the filter output in ``z``) and
+        the tool orientation ``R_WT``."""
         out = np.zeros(kern.NOUT)
         Rj = np.zeros((7, 3, 3))
         pj = np.zeros((7, 3))
         kern.outputs(self.drive, self.kin, self.X, z, Rj, pj, out)
-        out[kern.O_FS:kern.O_FS + 6] = z[kern.Z_Y:kern.Z_Y + 6]
-        return out
+        out[_OFS] = z[_Y]
+        return out, Rj[6].copy()
+
+    def initial_motion(self, *, x: Array, integral: Array,
+                       interp: InterpolatorState) -> tuple[Array, Array, Array]:
+        """``(p_WT, R_WT, V_WT)`` of a state without contact (for ``plant_init``)."""
+        z = self.pack(x=x, integral=integral, interp=interp, contact=None, axial=None,
+                      y=np.zeros(6))
+        out, R = self.outputs(z)
+        return out[_P].copy(), R, out[_VW].copy()
+
+    def with_views(self, state: Any) -> Any:
+        """``state`` with ``x``, the servo integral and the sensor output as views of its
+        packed kernel state."""
+        z = self.state_z(state)
+        return frozen_replace(state, x=z[_X], servo=ServoState(integral=z[_I]),
+                              ft=frozen_replace(state.ft, y=z[_Y]),
+                              packed=(z, state.interp, state.contact, state.axial))
+
+    def plant_outputs(self, state: Any, *, t: float, tau_m: Array | None, clamped: bool,
+                      cls: type) -> Any:
+        """``plant_outputs`` of the compiled engine: the outputs of ``state`` as ``cls``."""
+        o, _ = self.outputs(self.state_z(state))
+        tau = o[_OTAU]
+        return cls(t=t, q=o[_OQ], v=o[_OV], tau=tau, theta=o[_OTH], theta_dot=o[_OTHD],
+                   tau_m=tau.copy() if tau_m is None else tau_m, p_WT=o[_P],
+                   quat_WT=o[_OQUAT], V_WT=o[_VW], p_WT_nominal=o[_OPN],
+                   quat_WT_nominal=o[_OQUATN], F_S_S=state.ft.y.copy(), F_T_T=o[_OFT],
+                   clamped=clamped)
 
     # --- one exchange -----------------------------------------------------------------------
 
@@ -334,8 +363,10 @@ class CompiledPlant:
             if linear:
                 n_W = wrench.n_W
                 if not (isinstance(n_W, np.ndarray) and n_W.shape == (3,)):
-                    from fsw_robot_sim.plant import _check_vec
-                    n_W = _check_vec('wrench.n_W', n_W, 3)
+                    n_W = np.asarray(n_W, dtype=np.float64)
+                    if n_W.shape != (3,):
+                        raise ValueError(f'wrench.n_W = {n_W.tolist()} must be 3 finite '
+                                         'values')
                 inp[3, 0:3] = n_W
                 inp[3, 3], inp[3, 4] = kd, cd
                 history = state.history
