@@ -369,9 +369,12 @@ class CompiledPlant:
                                          'values')
                 inp[3, 0:3] = n_W
                 inp[3, 3], inp[3, 4] = kd, cd
+                # The pose the process answered: the published sample nearest to the wrench
+                # stamp; samples are at least one step apart, so within half a step of the
+                # newest it is the newest (in lockstep and direct runs, always).
                 history = state.history
                 last = history[-1]
-                if last[0] == wrench.t:
+                if abs(last[0] - wrench.t) < 0.5 * self.h:
                     _, p0, v0 = last
                 else:
                     _, p0, v0 = min(history, key=lambda e: abs(e[0] - wrench.t))
