@@ -10,10 +10,11 @@ Inputs (10 s of sim time each, weld posture, 1 kHz servo, 4 ms exchanges):
 
 ``rk4`` / ``heun`` / ``simplified`` are the other integrators and the simplified link model
 under weld inputs (2 s). Ratios (``compiled_speedup``) are taken within this one run.
-``start`` runs fresh interpreters: ``first_compile_s`` with an empty numba cache (what a fresh
-install pays once, in ``make install``), ``cached_s`` with the cache warm; both from
-interpreter start to the first exchange done, ``import_numba_s`` the part of it that importing
-numba takes. ``disk_mb``: numba and llvmlite in the venv, and the kernel cache.
+``start`` runs fresh interpreters, from interpreter start to the first exchange done:
+``first_compile_s`` with an empty numba cache (what a fresh install pays once, in ``make
+install``), ``cached_s`` with the cache warm (``import_numba_s`` of it importing numba),
+``pinocchio_s`` the reference engine; ``*_process_s`` the whole process. ``disk_mb``: numba
+and llvmlite in the venv, and the kernel cache.
 
 Run it with ``make bench`` (installs the tree first) or ``PYTHONPATH=. python
 bench/bench_plant.py``: a plain ``python bench/bench_plant.py`` imports the installed copy of
@@ -76,14 +77,16 @@ def run_hold(pp: PlantParams, sim_time: float = SIM_TIME) -> float:
 
 
 _START = '''
-import time
+import sys, time
 t0 = time.perf_counter()
-import numba
+engine = sys.argv[1]
+if engine == 'compiled':
+    import numba
 t1 = time.perf_counter()
 import numpy as np
 from fsw_robot_sim.description import load_robot_params
 from fsw_robot_sim.plant import plant_init, plant_step, PlantParams
-robot, pp = load_robot_params(), PlantParams(engine='compiled')
+robot, pp = load_robot_params(), PlantParams(engine=engine)
 s = plant_init(robot, pp, np.array(pp.initial_q))
 plant_step(robot, pp, s, command=None, wrench=None, dt=pp.exchange_period)
 print(time.perf_counter() - t0, t1 - t0)
@@ -91,20 +94,23 @@ print(time.perf_counter() - t0, t1 - t0)
 
 
 def start_times() -> dict[str, float]:
-    """Interpreter start to the first compiled exchange: empty cache, then warm cache."""
+    """Interpreter start to the first exchange: compiled with an empty cache, then with the
+    cache warm, and the Pinocchio engine."""
     out: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         env.pop('NUMBA_DISABLE_JIT', None)
-        for key in ('first_compile_s', 'cached_s'):
+        for key, engine in (('first_compile_s', 'compiled'), ('cached_s', 'compiled'),
+                            ('pinocchio_s', 'pinocchio')):
             t0 = time.perf_counter()
-            res = subprocess.run([sys.executable, '-c', _START], env=env, check=True,
+            res = subprocess.run([sys.executable, '-c', _START, engine], env=env, check=True,
                                  capture_output=True, text=True)
             wall = time.perf_counter() - t0
             inner, numba_import = (float(x) for x in res.stdout.split())
             out[key] = round(inner, 2)
             out[key.replace('_s', '_process_s')] = round(wall, 2)
-            out['import_numba_s'] = round(numba_import, 2)
+            if engine == 'compiled':
+                out['import_numba_s'] = round(numba_import, 2)
     return out
 
 

@@ -545,7 +545,9 @@ def linearise(kin: Array, X: Array, z: Array, q: Array, cs: Array, Rj: Array,
 @_jit
 def set_contact(z: Array, F: Array, kd: float, cd: float, n: Array, p0: Array,
                 v0: Array) -> int:
-    """Store a contact in ``z`` (``n`` normalised; ``kd = cd = 0`` or a zero ``n``: held)."""
+    """Store a contact in ``z``: the wrench, and with ``kd`` or ``cd`` non-zero the
+    linearisation with ``n`` normalised (``BAD_F`` / ``BAD_N`` for a non-finite wrench or a
+    zero or non-finite ``n``, ``z`` then partly written)."""
     s = 0.0
     for a in range(6):
         s = s + F[a]
