@@ -217,6 +217,11 @@ class CompiledPlant:
                                            self.ti, self.te, self.mono, self.vel, self.pairs,
                                            self.sensor, self.sensor3, self.noise_std,
                                            self.m, self.scheme)
+        # Load (from numba's cache, else compile) the exchange kernel now: a live plant's first
+        # paced step must not wait for it.
+        z = np.zeros(kern.NZ)
+        kern.exchange(self.pf, self.pi, z, self._in, _ZERO_NOISE, 0, 0, 0, 0, np.zeros(kern.NZ),
+                      np.zeros(kern.NOUT))
 
     # --- model pieces -----------------------------------------------------------------------
 
