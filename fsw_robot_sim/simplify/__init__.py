@@ -27,7 +27,7 @@ from fsw_robot_sim.simplify.bounds import (
     Domain, interval_sum, joint_groups, term_intervals, trajectory_domain, workspace_domain)
 from fsw_robot_sim.simplify.model import (
     check_bounds, Dynamics, element_values, full_dynamics, indexes, link_inertia_check,
-    mass_matrices, simplified_dynamics)
+    mass_matrices, simplified_dynamics, simplified_terms)
 from fsw_robot_sim.simplify.reporting import (
     call_time, kt_kp_table, link_inertia_sentence, pinocchio_torques, report, torque_analysis)
 from fsw_robot_sim.simplify.trajectories import program_trajectory, SCENARIOS, Trajectory
@@ -37,5 +37,5 @@ __all__ = [
     'ElementReport', 'FORMAT', 'full_dynamics', 'indexes', 'interval_sum', 'joint_groups',
     'kt_kp_table', 'link_inertia_check', 'link_inertia_sentence', 'mass_matrices',
     'pinocchio_torques', 'program_trajectory', 'report', 'save', 'SCENARIOS', 'Simplified',
-    'simplified_dynamics', 'simplify', 'SimplifyParams', 'term_intervals', 'torque_analysis',
-    'torque_rows', 'Trajectory', 'trajectory_domain', 'workspace_domain']
+    'simplified_dynamics', 'simplified_terms', 'simplify', 'SimplifyParams', 'term_intervals',
+    'torque_analysis', 'torque_rows', 'Trajectory', 'trajectory_domain', 'workspace_domain']

@@ -8,7 +8,9 @@ passes ``(port, stamp, value)`` to the block, and publishes what the block retur
 (no message objects). A message of a type without a stamp (std_msgs) is stamped with the node's
 sim time at receipt. A message
 the codec refuses is dropped and counted by reason in the block; the block's notes are logged
-(throttled to one a second per level). Services call the block methods the NodeSpec names.
+(throttled to one a second per level). Services call the block methods the NodeSpec names. An
+optional output (a stream for an optional node) is published only while something subscribes
+it.
 
 QoS (``launch_scripts.ros.qos``): publishers offer the topic's kind (``sensor``: reliable depth
 100, ``event``: transient local, ``clock``: best effort); subscriptions use the same, except
@@ -61,10 +63,13 @@ class BlockNode(CountingNode):
         self.block = spec.load_block()(*declare_params(self, *spec.param_classes()))
         catalogue = graph.catalogue
         self._pub: dict[str, tuple[Any, Callable[[int, Any], bytes]]] = {}
+        self._optional: set[str] = set()
         for out in spec.outputs:
             t = catalogue[out.topic]
             pub = self.create_publisher(msg_class(t.msgtype), out.topic, _QOS[t.qos])
             self._pub[out.port] = (pub, codec(t).encode)
+            if out.optional:
+                self._optional.add(out.port)
         for inp in spec.inputs:
             t = catalogue[inp.topic]
             self.create_subscription(msg_class(t.msgtype), inp.topic,
@@ -104,11 +109,14 @@ class BlockNode(CountingNode):
 
     def publish_outputs(self, outs: list[tuple[str, int, Any]]) -> None:
         """Publish the block's outputs (CDR bytes) and log its notes."""
-        pubs = self._pub
+        pubs, optional = self._pub, self._optional
         for port, ns, value in outs:
             entry = pubs.get(port)
-            if entry is not None:  # an optional output this run does not publish: dropped
-                entry[0].publish(entry[1](ns, value))
+            if entry is None:  # an optional output this run does not publish: dropped
+                continue
+            if port in optional and not entry[0].get_subscription_count():
+                continue  # an optional output nobody subscribes (its node does not run)
+            entry[0].publish(entry[1](ns, value))
         if self.block.notes:
             self._log_notes()
 
