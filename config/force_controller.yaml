@@ -15,6 +15,8 @@ force_controller:
     correction_rate_max: 0.02
     # axial force that triggers retract and a latched fault [N] float [0, 50000] [N] [est: robot tops out near 10 kN, THESIS.md]
     force_limit: 12000.0
+    # largest |force| a F/T sample may hold (beyond: a sensor glitch, dropped and counted; between force_limit and this the controller retracts and latches a fault) [N] float [1, 1e+09] [N] [est: 3x the range of a 32 kN heavy-duty F/T sensor]
+    sensor_force_max: 100000.0
     # retract travel along -z_T after a fault [m] float [0, 0.2] [m] [est: clear a 5.7 mm pin]
     retract_distance: 0.01
     # retract speed [m/s] float [0.0001, 1] [m/s] [est: 10 mm in 0.5 s]

@@ -122,6 +122,14 @@ fsw_process:
     phase_axial_speed: 2.0e-05
     # withdrawal rate that starts a retract (with the shoulder out of contact) [m/s] float [1e-07, 1] [m/s] [est: 0.5 mm/s]
     phase_retract_speed: 0.0005
+    # largest |p_WT| accepted on the TCP pose topics (an input beyond it is dropped and counted) [m] float [0.1, 1000] [m] [est: 3x the KR500 reach of 2.8 m]
+    input_position_max: 10.0
+    # largest TCP speed accepted on /tcp_twist [m/s] float [0.01, 1000] [m/s] [est: 5x the ~2 m/s a KR500 moves its TCP at]
+    input_speed_max: 10.0
+    # largest TCP angular speed accepted on /tcp_twist [rad/s] float [0.01, 1000] [rad/s] [est: 5x the KR500 wrist axes]
+    input_angular_speed_max: 20.0
+    # largest |spindle speed| accepted on /fsw/spindle_speed [rad/s] float [1, 100000] [rad/s] [est: 9550 rpm, 3x the fastest FSW spindles]
+    spindle_speed_max: 1000.0
     # --- /cell/markers (fsw_process_model.markers.MarkerParams, prefix markers.) ---
     # period of /cell/markers (0: not published); rounded to whole exchange periods [s] float [0, 10] [s] [est: 10 Hz, enough to watch a weld]
     markers.period: 0.1

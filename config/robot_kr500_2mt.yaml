@@ -115,6 +115,10 @@ robot_plant:
     ft_cutoff_hz: 100.0
     # noise generator seed [1] int [0, 2.14748e+09] [1] [est: reproducible runs]
     ft_seed: 0
+    # largest process force accepted on /fsw/wrench (an input beyond it is dropped and counted) [N] float [1, 1e+09] [N] [est: 10x the ~10 kN a heavy robot tops out at]
+    input_force_max: 100000.0
+    # largest process torque accepted on /fsw/wrench [N*m] float [1, 1e+09] [N*m] [est: 100x the 20-60 N*m spindle torque]
+    input_torque_max: 10000.0
     # --- node (PlantNodeParams) ---
     # true: advance() is called by the lockstep harness; false: a wall-clock timer paces advance() [] bool any value [est: DESIGN.md §4]
     lockstep: true

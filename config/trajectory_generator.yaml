@@ -12,6 +12,8 @@ trajectory_generator:
     correction_max: [0.005, 0.005, 0.015]
     # bound of the RSI correction rate per tool axis [x, y, z] [m/s] float[] [0, 1] 3 elements [m/s] [est: 1 mm in 50 ms along the tool axis, force loop bandwidth]
     correction_rate_max: [0.01, 0.01, 0.02]
+    # largest |correction| accepted on /rsi/correction and /deflection/correction (beyond: dropped and counted; within it, clamped to correction_max) [m] float [0.0001, 10] [m] [est: 20x the RSI correction bound]
+    correction_input_max: 0.1
     # fraction of the joint velocity/acceleration limits planned [1] float [0.1, 1] [1] [est: 5 % reserve for sampling of the check]
     limit_margin: 0.95
     # highest programmable LIN/CIRC path speed [m/s] float [0.001, 10] [m/s] [lit: KUKA $VEL_MA.CP 2 m/s]

@@ -48,20 +48,33 @@ class ControllerBlock(Block):
 
     def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
         if port == 'ft_wrench':
-            if ns % self.period_ns != 0 or ns <= self.done_ns:
+            if ns % self.period_ns != 0:
+                self.drop('off_grid', f'/ft_sensor/wrench stamped {ns * 1e-9:.9f} s, not on the '
+                          f'RSI cycle of {self.dt:g} s')
+                return []
+            if ns <= self.done_ns:
+                self.drop('stale', f'/ft_sensor/wrench stamped {ns * 1e-9:.6f} s, not after '
+                          f'the last computation at {self.done_ns * 1e-9:.6f} s')
                 return []
             if not np.all(np.isfinite(value)):
                 # The law counts and skips it (its ``nan_samples`` counter).
                 self.note('warning', f'/ft_sensor/wrench: NaN/inf sample {value.tolist()} '
                           'ignored')
+            elif float(np.abs(value[:3]).max()) > self.params.sensor_force_max:
+                self.drop('range', f'/ft_sensor/wrench: force {value[:3].tolist()} N beyond '
+                          f'sensor_force_max {self.params.sensor_force_max:g} N')
+                return []
             return self._compute(ns, value)
         if port == 'clock':
             if (self.last_ns is not None and ns % self.period_ns == 0 and ns > self.last_ns
                     and ns - self.last_ns > self.params.stale_cycles * self.period_ns):
                 return self._compute(ns, None)
             return []
-        if port == 'force_reference' and not np.isfinite(value):
-            self.drop('nan', f'/fsw/force_reference: {value} is not finite')
+        if port == 'force_reference' and not (np.isfinite(value)
+                                              and 0.0 <= value < self.params.force_limit):
+            self.drop('range' if np.isfinite(value) else 'nan',
+                      f'/fsw/force_reference: {value} N outside [0, force_limit '
+                      f'{self.params.force_limit:g} N)')
             return []
         self.events[port].put(ns, value)
         return []
@@ -94,7 +107,10 @@ class ControllerBlock(Block):
         if out.stale and self.enabled:
             self.note('warning', 'force stream stale: correction held')
         if out.fault:
-            self.note('error', f'fault latched: {out.fault}')
+            self.fault('controller', f'fault latched at {ns * 1e-9:.3f} s: {out.fault}')
+        if not np.all(np.isfinite(out.correction_T)):
+            self.fail('state', f'correction {out.correction_T.tolist()} is not finite at '
+                      f'{ns * 1e-9:.3f} s')
         state = json.dumps({'stamp_ns': ns, 'law': self.params.law, 'enabled': self.enabled,
                             **out.to_dict()})
         return [('correction', ns, out.correction_T.copy()), ('state', ns, state)]

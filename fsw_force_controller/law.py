@@ -49,6 +49,12 @@ class ControllerParams:
     force_limit: float = param(12000.0, unit='N', lo=0.0, hi=50000.0, desc='axial force that '
                                'triggers retract and a latched fault', source='[est: robot tops '
                                'out near 10 kN, THESIS.md]')
+    sensor_force_max: float = param(1.0e5, unit='N', lo=1.0, hi=1.0e9,
+                                    desc='largest |force| a F/T sample may hold (beyond: a '
+                                    'sensor glitch, dropped and counted; between force_limit '
+                                    'and this the controller retracts and latches a fault)',
+                                    source='[est: 3x the range of a 32 kN heavy-duty F/T '
+                                    'sensor]')
     retract_distance: float = param(0.01, unit='m', lo=0.0, hi=0.2, desc='retract travel along '
                                     '-z_T after a fault', source='[est: clear a 5.7 mm pin]')
     retract_speed: float = param(0.02, unit='m/s', lo=1.0e-4, hi=1.0, desc='retract speed',

@@ -228,6 +228,20 @@ class ProcessParams:
     phase_retract_speed: float = param(5.0e-4, unit='m/s', lo=1.0e-7, hi=1.0,
                                        desc='withdrawal rate that starts a retract (with the '
                                        'shoulder out of contact)', source='[est: 0.5 mm/s]')
+    input_position_max: float = param(10.0, unit='m', lo=0.1, hi=1000.0,
+                                      desc='largest |p_WT| accepted on the TCP pose topics (an '
+                                      'input beyond it is dropped and counted)',
+                                      source='[est: 3x the KR500 reach of 2.8 m]')
+    input_speed_max: float = param(10.0, unit='m/s', lo=0.01, hi=1000.0,
+                                   desc='largest TCP speed accepted on /tcp_twist',
+                                   source='[est: 5x the ~2 m/s a KR500 moves its TCP at]')
+    input_angular_speed_max: float = param(20.0, unit='rad/s', lo=0.01, hi=1000.0,
+                                           desc='largest TCP angular speed accepted on '
+                                           '/tcp_twist', source='[est: 5x the KR500 wrist axes]')
+    spindle_speed_max: float = param(1000.0, unit='rad/s', lo=1.0, hi=1.0e5,
+                                     desc='largest |spindle speed| accepted on '
+                                     '/fsw/spindle_speed',
+                                     source='[est: 9550 rpm, 3x the fastest FSW spindles]')
 
     def check(self) -> None:
         """Cross-field checks (called by ``paramspec.build``)."""

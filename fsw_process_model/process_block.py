@@ -70,7 +70,7 @@ class ProcessBlock(Block):
         self.state = process_init(params)
         self.spindle_speed = 0.0
         self.phase: str | None = None
-        self.fault: str | None = None
+        self.fault_text: str | None = None   # the latched process fault published
         self.last_ns: int | None = None
         self.last_axial_force = 0.0
         self.last_plunge_depth = 0.0
@@ -84,6 +84,10 @@ class ProcessBlock(Block):
         p, quat = value
         if not math.isfinite(float(np.sum(p))):
             self.drop('nan', f'{what}: position {np.asarray(p).tolist()} is not finite')
+            return None
+        if math.hypot(*p) > self.params.input_position_max:
+            self.drop('range', f'{what}: |position| {math.hypot(*p):.4g} m beyond '
+                      f'input_position_max {self.params.input_position_max:g} m')
             return None
         try:
             R = rot_from_unit_quat(quat, f'{what} orientation')
@@ -103,6 +107,13 @@ class ProcessBlock(Block):
             if not math.isfinite(float(np.sum(value))):
                 self.drop('nan', f'/tcp_twist: {np.asarray(value).tolist()} is not finite')
                 return []
+            v, w = math.hypot(*value[:3]), math.hypot(*value[3:])
+            if v > self.params.input_speed_max or w > self.params.input_angular_speed_max:
+                self.drop('range', f'/tcp_twist: speed {v:.4g} m/s, angular speed {w:.4g} rad/s '
+                          f'beyond input_speed_max {self.params.input_speed_max:g} m/s / '
+                          f'input_angular_speed_max {self.params.input_angular_speed_max:g} '
+                          'rad/s')
+                return []
             self._twist[ns] = value
             return self._try(ns)
         if port == 'tcp_pose_nominal':
@@ -115,6 +126,10 @@ class ProcessBlock(Block):
             if not math.isfinite(value):
                 self.drop('nan', f'/fsw/spindle_speed: {value} is not finite')
                 return []
+            if abs(value) > self.params.spindle_speed_max:
+                self.drop('range', f'/fsw/spindle_speed: {value:.4g} rad/s beyond '
+                          f'spindle_speed_max {self.params.spindle_speed_max:g} rad/s')
+                return []
             self._spindle.put(ns, float(value))
         return []
 
@@ -122,13 +137,16 @@ class ProcessBlock(Block):
         if ns not in self._pose or ns not in self._twist:
             return []
         (p, quat, R), V = self._pose.pop(ns), self._twist.pop(ns)
-        for d in (self._pose, self._twist):
+        for d, what in ((self._pose, '/tcp_pose'), (self._twist, '/tcp_twist')):
             for k in [k for k in d if k <= ns]:
                 del d[k]
+                self.drop('unpaired', f'{what} stamped {k * 1e-9:.6f} s never got its pair')
         speed = self._spindle.before(ns)
         if speed is not None:
             self.spindle_speed = speed
         if self.last_ns is not None and ns <= self.last_ns:
+            self.drop('stale', f'pose and twist stamped {ns * 1e-9:.6f} s, not after the last '
+                      f'computation at {self.last_ns * 1e-9:.6f} s')
             return []
         dt = FIRST_STEP_DT if self.last_ns is None else (ns - self.last_ns) * 1e-9
         self.last_ns = ns
@@ -136,6 +154,8 @@ class ProcessBlock(Block):
                                        quat_WT=quat, V_WT=V, spindle_speed=self.spindle_speed,
                                        dt=dt)
         F = out.F_T_T.copy()
+        if not math.isfinite(float(F.sum())):
+            self.fail('state', f'process wrench {F.tolist()} is not finite at {ns * 1e-9:.3f} s')
         n = out.n_W.tolist()
         self.last_axial_force = -float(F[2])
         self.last_plunge_depth = float(out.plunge_depth)
@@ -159,9 +179,9 @@ class ProcessBlock(Block):
         if out.phase != self.phase:
             self.phase = out.phase
             outs.append(('phase', ns, out.phase))
-        if out.fault is not None and out.fault != self.fault:
-            self.fault = out.fault
-            self.note('error', f'process fault: {out.fault}')
+        if out.fault is not None and out.fault != self.fault_text:
+            self.fault_text = out.fault
+            self.fault('process', f'process fault at {ns * 1e-9:.3f} s: {out.fault}')
             outs.append(('fault', ns, out.fault))
         return outs
 

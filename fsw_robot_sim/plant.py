@@ -137,6 +137,13 @@ class PlantParams:
                                 source='[est: anti-alias filter below 125 Hz Nyquist]')
     ft_seed: int = param(0, unit='1', lo=0, hi=2**31 - 1, desc='noise generator seed',
                          source='[est: reproducible runs]')
+    input_force_max: float = param(1.0e5, unit='N', lo=1.0, hi=1.0e9,
+                                   desc='largest process force accepted on /fsw/wrench (an '
+                                   'input beyond it is dropped and counted)',
+                                   source='[est: 10x the ~10 kN a heavy robot tops out at]')
+    input_torque_max: float = param(1.0e4, unit='N*m', lo=1.0, hi=1.0e9,
+                                    desc='largest process torque accepted on /fsw/wrench',
+                                    source='[est: 100x the 20-60 N*m spindle torque]')
 
     def check(self) -> None:
         """Cross-field check: the exchange period holds a whole number of integration steps."""

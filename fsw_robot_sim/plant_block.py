@@ -33,6 +33,7 @@ from launch_scripts.common import cdr
 from launch_scripts.common.block import Block, Held, Out
 
 _JAC_KEPT = 8   # linearisations kept by stamp, waiting for their wrench
+_K_MAX = 1.0e12  # [N/m, N*s/m] bound of a contact stiffness or damping (a steel block ~1e10)
 
 
 def _finite(value: Any, n: int) -> bool:
@@ -77,11 +78,24 @@ class PlantBlock(Block):
             if not _finite(value, 6):
                 self.drop('nan', f'/fsw/wrench: {np.asarray(value).tolist()} is not finite')
                 return []
+            f, m = math.hypot(*value[:3]), math.hypot(*value[3:])
+            if f > self.params.input_force_max or m > self.params.input_torque_max:
+                self.drop('range', f'/fsw/wrench: |force| {f:.4g} N, |torque| {m:.4g} N*m beyond '
+                          f'input_force_max {self.params.input_force_max:g} N / '
+                          f'input_torque_max {self.params.input_torque_max:g} N*m')
+                return []
             self._wrench.put(ns, value)
         elif port == 'contact_jacobian':
             if not _finite(value, 6):
                 self.drop('nan', f'/fsw/contact_jacobian: {np.asarray(value).tolist()} must be '
                           '6 finite values')
+                return []
+            n = math.hypot(*value[2:5])
+            if not (0.0 <= value[0] <= _K_MAX and 0.0 <= value[1] <= _K_MAX
+                    and abs(n - 1.0) < 1e-3):
+                self.drop('range', f'/fsw/contact_jacobian: k_d {value[0]:.4g} N/m and c_d '
+                          f'{value[1]:.4g} N*s/m must lie in [0, {_K_MAX:g}], |n| = {n:.6g} '
+                          'must be 1')
                 return []
             self._jac[int(value[5])] = value[:5]
             for k in sorted(self._jac)[:-_JAC_KEPT]:
@@ -114,6 +128,10 @@ class PlantBlock(Block):
             self.clamped_commands += 1
             self.note('warning', 'joint command beyond the joint limits: clamped')
         self.t_ns = end
+        if not math.isfinite(float(out.q.sum() + out.v.sum() + out.theta.sum()
+                                   + out.F_S_S.sum())):
+            self.fail('state', f'plant state is not finite at {end * 1e-9:.3f} s (q = '
+                      f'{out.q.tolist()})')
         return self._outputs(out)
 
     def _outputs(self, o: PlantOutputs) -> list[Out]:

@@ -91,6 +91,12 @@ class TrajectoryParams:
         (0.01, 0.01, 0.02), unit='m/s', lo=0.0, hi=1.0,
         desc='bound of the RSI correction rate per tool axis [x, y, z]',
         source='[est: 1 mm in 50 ms along the tool axis, force loop bandwidth]')
+    correction_input_max: float = param(0.1, unit='m', lo=1.0e-4, hi=10.0,
+                                        desc='largest |correction| accepted on '
+                                        '/rsi/correction and /deflection/correction (beyond: '
+                                        'dropped and counted; within it, clamped to '
+                                        'correction_max)',
+                                        source='[est: 20x the RSI correction bound]')
     limit_margin: float = param(0.95, unit='1', lo=0.1, hi=1.0,
                                 desc='fraction of the joint velocity/acceleration limits planned',
                                 source='[est: 5 % reserve for sampling of the check]')

@@ -36,6 +36,7 @@ from launch_scripts.common.block import Block, Held, Out
 
 
 _ZERO3 = np.zeros(3)
+_Q_SLACK = 0.5   # [rad] a motor angle this far beyond its joint limit is not a real reading
 
 
 class TrajectoryBlock(Block):
@@ -66,7 +67,7 @@ class TrajectoryBlock(Block):
             if raise_errors:
                 raise
             self.refused = f'program {self.program.source} refused: {exc}'
-            self.note('error', self.refused)
+            self.fail('program', self.refused)
             return
         self.state = trajectory_init(self.robot, self.params, planned, q0, start=self._run)
         self.note('info', f'program {self.program.name!r} checked: {planned.duration:.2f} s, '
@@ -82,21 +83,26 @@ class TrajectoryBlock(Block):
     def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
         if port == 'clock':
             return self._cycle(ns)
-        if port == 'correction':
+        if port in ('correction', 'compensation'):
+            what = '/rsi/correction' if port == 'correction' else '/deflection/correction'
             if not math.isfinite(float(np.sum(value))):
-                self.drop('nan', f'/rsi/correction: {value.tolist()} is not finite')
+                self.drop('nan', f'{what}: {value.tolist()} is not finite')
                 return []
-            self._corr.put(ns, value)
-        elif port == 'compensation':
-            if not math.isfinite(float(np.sum(value))):
-                self.drop('nan', f'/deflection/correction: {value.tolist()} is not finite')
+            if float(np.abs(value).max()) > self.params.correction_input_max:
+                self.drop('range', f'{what}: {value.tolist()} m beyond correction_input_max '
+                          f'{self.params.correction_input_max:g} m')
                 return []
-            self._comp.put(ns, value)
+            (self._corr if port == 'correction' else self._comp).put(ns, value)
         elif port == 'motor_states':
             q = value[0]
             if len(q) != 6 or not math.isfinite(float(np.sum(q))):
                 self.drop('nan', f'/motor_states.position: {np.asarray(q).tolist()} must be 6 '
                           'finite values')
+                return []
+            if (np.any(q < np.array(self.robot.q_min) - _Q_SLACK)
+                    or np.any(q > np.array(self.robot.q_max) + _Q_SLACK)):
+                self.drop('range', f'/motor_states.position: {q.tolist()} beyond the joint '
+                          f'limits by more than {_Q_SLACK} rad')
                 return []
             self._motor.put(ns, q)
         return []

@@ -51,8 +51,7 @@ from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import check_program, trajectory_init, trajectory_step
 from fsw_robot_sim.trajectory import TrajectoryParams
 from launch_scripts.app.run import resolve
-from launch_scripts.common.paramspec import build, build_many
-from launch_scripts.graph.description import CELL
+from launch_scripts.common.paramspec import build
 from launch_scripts.graph.direct import DirectGraph
 
 DT = 0.004                 # exchange period [s]
@@ -70,8 +69,7 @@ Array = np.ndarray
 
 
 def _spec() -> tuple[DesignSpec, LoopParams]:
-    _, spec, loop = build_many(CELL.node('force_controller').param_classes(),
-                               resolve('short_weld').params['force_controller'])
+    _, spec, loop = resolve('short_weld').build('force_controller')
     return spec, loop
 
 

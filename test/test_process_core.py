@@ -16,7 +16,7 @@ from fsw_process_model.plunge import causal_rate_step, zero_phase_rate
 from fsw_process_model.process import process_init, process_step, ProcessState, simulate
 from fsw_process_model.synthetic import QUAT_DOWN, weld_motion, WeldProgram
 from fsw_process_model.workpiece import plunge_depth, shoulder_surface_height, surface_height
-from launch_scripts.common.paramspec import build, load_params, load_params_file, specs
+from launch_scripts.common.paramspec import build, load_params_file, specs
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / 'config' / 'process_aa6061.yaml'
@@ -45,10 +45,12 @@ def _weld(params, prog=WeldProgram(), dt=1e-3):
 
 
 def test_config_file_keys_are_the_dataclass_fields_and_values_are_in_range():
+    from fsw_process_model.markers import MarkerParams
     values = load_params_file(CONFIG, 'fsw_process')
-    assert set(values) == set(specs(ProcessParams))
-    params = load_params(ProcessParams, CONFIG, 'fsw_process')
-    assert params == ProcessParams()
+    own = {k: v for k, v in values.items() if not k.startswith('markers.')}
+    assert set(own) == set(specs(ProcessParams))
+    assert set(values) - set(own) == {f'markers.{k}' for k in specs(MarkerParams)}
+    assert build(ProcessParams, own) == ProcessParams()
     text = CONFIG.read_text()
     for name in specs(ProcessParams):
         comment = text.split(f'    {name}:')[0].rstrip().splitlines()[-1]
@@ -228,7 +230,8 @@ def test_surface_step_and_ramp_change_the_depth_along_the_weld():
 
 def test_the_disturbance_scenario_plate_gives_a_1_mm_step_and_a_2_mm_ramp_in_depth():
     doc = yaml.safe_load((REPO / 'config' / 'scenarios' / 'disturbance.yaml').read_text())
-    values = load_params_file(CONFIG, 'fsw_process')
+    values = {k: v for k, v in load_params_file(CONFIG, 'fsw_process').items()
+              if not k.startswith('markers.')}
     values.update(doc['overrides']['fsw_process'])
     params = replace(build(ProcessParams, values), vibration_enabled=False)
     y = params.profile_origin_xy[1] + np.arange(0.0, 0.32, 1e-3)

@@ -132,9 +132,10 @@ def test_nan_poses_and_non_unit_quaternions_are_dropped_and_counted(ros_context)
                (4 * PERIOD_NS, good, QUAT_DOWN, np.zeros(6), good)]
     driver, proc = _run(ros_context, samples)
     stamps = [msgconv.msg_to_ns(m.header.stamp) for m in driver.got['wrench']]
-    print(f'bad messages counted: {proc.bad_messages}; wrenches at {stamps}')
-    # the NaN pose, the non-unit pose and the nominal pose sent with the same quaternion
-    assert proc.bad_messages == 3
+    print(f'bad messages counted: {proc.block.dropped}; wrenches at {stamps}')
+    # The NaN pose, the non-unit pose and the nominal pose sent with the same quaternion; the
+    # twists of those two stamps never get a pose: counted once a later pair completes.
+    assert proc.block.dropped == {'nan': 1, 'range': 2, 'unpaired': 2}
     assert stamps == [PERIOD_NS, 4 * PERIOD_NS]
     assert all(m.wrench.force.z < -1000.0 for m in driver.got['wrench'])
 

@@ -18,7 +18,7 @@ from fsw_robot_sim import description, kinematics, plant, simplify, symbolic
 from fsw_robot_sim import trajectory as tg
 from fsw_robot_sim.program import load_program
 from launch_scripts.app import simplify_cli
-from launch_scripts.common.paramspec import build, build_many, load_params_file, specs
+from launch_scripts.common.paramspec import build, load_params_file, specs
 from launch_scripts.graph.scenario import load_scenario
 
 INITIAL_Q = [0.0, 0.3486998, 0.28984244, 0.0, 0.93225409, 0.0]
@@ -118,8 +118,7 @@ def test_velocity_is_the_rate_of_the_setpoints_and_acceleration_matches_the_ptp_
     assert np.quantile(err, 0.99) < 1e-6 * np.abs(tr.v).max()
     # On the approach PTP the profile gives q'' = (q1 - q0) u''; compare away from its corners.
     sc = load_scenario('linear_weld')
-    _, tp, _ = build_many(sc.graph.node('trajectory_generator').param_classes(),
-                          sc.params['trajectory_generator'])
+    _, tp, _ = sc.build('trajectory_generator')
     assert isinstance(tp, tg.TrajectoryParams)
     planned = tg.check_program(robot, load_program(sc.program), tp, np.array(INITIAL_Q))
     seg = planned.segments[0]

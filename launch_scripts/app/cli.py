@@ -18,15 +18,19 @@
     fsw-cell layout [-o FILE]
     fsw-cell compensate PROGRAM [--scenario NAME] [-o FILE] [-p node.param:=value] [--json]
 
+``run`` exits with 0 for a run whose verdict is ``ok`` (``--allow-fault``: also ``fault``), 3 for
+a fault, 130 when interrupted and 1 when it failed, and prints the status and its reasons last.
 Errors the user can fix (a bad bag, an unknown scenario, a bad parameter) print one line naming
-what was wrong and exit with status 2; a bag whose writer was killed (no MCAP summary, stale or
-missing metadata.yaml) names the file and says to run ``fsw-cell reindex BAG``.
+what was wrong and exit with status 2 (``--debug``: the traceback); a bag whose writer was
+killed (no MCAP summary, stale or missing metadata.yaml) names the file and says to run
+``fsw-cell reindex BAG``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 import sys
 from typing import Callable, Sequence
@@ -42,7 +46,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f'report:  {result.report_png}')
         print(f'summary: {result.summary_json}')
     print(json.dumps(result.summary, indent=2))
-    return 130 if result.interrupted else 0
+    from launch_scripts.app.verdict import exit_code
+    status = result.summary['status']
+    reasons = result.summary['reasons']
+    line = f'status: {status}' + (f' — {"; ".join(reasons)}' if reasons else '')
+    print(line, file=sys.stderr if status != 'ok' else sys.stdout)
+    return exit_code(status, allow_fault=args.allow_fault)
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
@@ -176,6 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``fsw-cell`` argument parser."""
     p = argparse.ArgumentParser(prog='fsw-cell', description='Robotic FSW cell simulator '
                                 '(KUKA KR500-2MT, ROS 2 Jazzy).')
+    p.add_argument('--debug', action='store_true',
+                   help='show the traceback of an error (default: one line)')
     sub = p.add_subparsers(dest='command', required=True)
 
     run = sub.add_parser('run', help='run a scenario and record it')
@@ -187,6 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--out', default=None, help='bag folder (default bags/runs/<UTC>_<name>)')
     run.add_argument('--no-report', action='store_true', help='skip summary.json/report.png')
     run.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
+    run.add_argument('--allow-fault', action='store_true',
+                     help='exit 0 for a run that latched a process or controller fault (studies '
+                     'that expect faults); failed runs still exit 1')
     run.set_defaults(func=_cmd_run)
 
     play = sub.add_parser('play', help='replay a bag (ros2 bag play semantics)')
@@ -271,8 +285,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)
-    except (ValueError, FileNotFoundError) as exc:
-        print(f'fsw-cell {args.command}: error: {exc}', file=sys.stderr)
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # one line for the user; the traceback with --debug
+        if args.debug or os.environ.get('FSW_CELL_DEBUG'):
+            raise
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        if not isinstance(exc, (ValueError, FileNotFoundError, OSError, RuntimeError)):
+            text = f'{type(exc).__name__}: {text}'
+        print(f'fsw-cell {args.command}: error: {text}', file=sys.stderr)
         return 2
 
 

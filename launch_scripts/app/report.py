@@ -33,7 +33,7 @@ from launch_scripts.bags.reader import read_decoded
 Array = NDArray[np.float64]
 TOPICS = ('/fsw/wrench', '/ft_sensor/wrench', '/fsw/force_reference', '/fsw/plunge_depth',
           '/rsi/correction', '/tcp_pose', '/tcp_pose_programmed', '/joint_states', '/fsw/phase',
-          '/fsw/force_control_enable', '/robot_description')
+          '/fsw/force_control_enable', '/robot_description', '/fsw/fault')
 
 
 def _stamp(msg: Any) -> float:
@@ -69,6 +69,7 @@ def load_run(bag: Path) -> dict[str, Any]:
     run['params_file'] = params if params.is_file() else None
     run['enable'] = series('/fsw/force_control_enable', lambda m: float(m.data), stamped=False)
     run['phases'] = [(ts * 1e-9, m.data) for ts, m in msgs.get('/fsw/phase', [])]
+    run['faults'] = [(ts * 1e-9, m.data) for ts, m in msgs.get('/fsw/fault', []) if m.data]
     return run
 
 
@@ -284,23 +285,52 @@ def plot_report(run: dict[str, Any], summary: dict[str, Any], path: Path, title:
         ax[0].annotate(name, (t, 1.0), xycoords=('data', 'axes fraction'), fontsize=7,
                        rotation=90, va='top')
     rms = summary.get('force_error_rms')
-    fig.suptitle(f'{title}  force error RMS '
-                 f'{"n/a" if rms is None else f"{rms:.0f} N"}'.strip(), fontsize=11)
+    status = summary.get('status')
+    verdict = '' if status is None else f'  [{status.upper()}]'
+    fig.suptitle(f'{title}{verdict}  force error RMS '
+                 f'{"n/a" if rms is None else f"{rms:.0f} N"}'.strip(), fontsize=11,
+                 color='black' if status in (None, 'ok') else 'darkred')
     fig.tight_layout()
+    reasons = summary.get('reasons') or []
+    if reasons:
+        text = '; '.join(reasons[:3]) + (f' (+{len(reasons) - 3} more)' if len(reasons) > 3
+                                         else '')
+        fig.text(0.01, 0.003, text[:220], fontsize=8, color='darkred', va='bottom')
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
 def write_report(bag: Path, *, out_dir: Path | str | None = None,
-                 real_time_factor: float | None = None) -> tuple[dict[str, Any], Path, Path]:
-    """Write ``summary.json`` and ``report.png`` for ``bag`` (into ``out_dir`` or the bag)."""
+                 real_time_factor: float | None = None,
+                 summary: dict[str, Any] | None = None) -> tuple[dict[str, Any], Path, Path]:
+    """Write ``summary.json`` and ``report.png`` for ``bag`` (into ``out_dir`` or the bag).
+
+    ``summary``: the run's own summary (its verdict is shown and kept). Without it, the verdict
+    of an earlier ``summary.json`` beside the bag is kept; a bag alone gives ``fault`` when it
+    recorded a process fault, else no status (the bag does not hold everything a run saw).
+    """
     bag = Path(bag)
     out = Path(out_dir) if out_dir else bag
     out.mkdir(parents=True, exist_ok=True)
     run = load_run(bag)
-    summary = summarize(run, real_time_factor=real_time_factor)
+    figures = summarize(run, real_time_factor=real_time_factor)
+    shown = dict(summary or {})
+    if summary is None:
+        earlier = bag.parent / 'summary.json'
+        if earlier.is_file():
+            try:
+                old = json.loads(earlier.read_text())
+                shown.update({k: old[k] for k in ('status', 'reasons') if k in old})
+            except (ValueError, OSError):
+                pass
+        if 'status' not in shown and run['faults']:
+            shown.update(status='fault', reasons=[f'process fault at {t:.3f} s: {text}'
+                                                  for t, text in run['faults']])
+        figures.update({k: shown[k] for k in ('status', 'reasons') if k in shown})
+    shown.update(figures)
     js = out / 'summary.json'
-    js.write_text(json.dumps(summary, indent=2) + '\n')
+    js.write_text(json.dumps(shown if summary is None else {**summary, **figures}, indent=2)
+                  + '\n')
     png = out / 'report.png'
-    plot_report(run, summary, png, title=bag.parent.name if bag.name == 'bag' else bag.name)
-    return summary, png, js
+    plot_report(run, shown, png, title=bag.parent.name if bag.name == 'bag' else bag.name)
+    return figures, png, js

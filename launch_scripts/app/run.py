@@ -1,4 +1,4 @@
-"""Run a scenario three ways over the same cores (DESIGN.md §1): direct, lockstep, live.
+"""Run a scenario three ways over the same blocks: direct, lockstep, live.
 
 - ``direct``: the cores wired in plain Python (``launch_scripts.graph.direct``), messages
   built with rosbags' Jazzy types and written to the bag; no ROS at all.
@@ -8,7 +8,8 @@
   clock by ``robot_plant`` (``real_time_factor``); the bag_recorder is a process of its own.
 
 Every mode writes ``<out>/`` with the rosbag2 MCAP bag (``<out>/bag``), ``parameters.yaml`` (the
-resolved parameters), ``summary.json`` and ``report.png``.
+resolved parameters), ``node_stats.json`` (every node's counters), ``summary.json`` (figures and
+the verdict: ``status`` ok / fault / interrupted / failed with ``reasons``) and ``report.png``.
 """
 from __future__ import annotations
 
@@ -62,7 +63,9 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
                  report: bool = True, progress: bool = True,
                  real_time_factor: float = 1.0, topics: Sequence[str] | None = None
                  ) -> RunResult:
-    """Run scenario ``name`` in ``mode`` and write bag, parameters, summary and report."""
+    """Run scenario ``name`` in ``mode`` and write bag, parameters, summary (with the run's
+    verdict, ``launch_scripts.app.verdict``) and report."""
+    from launch_scripts.app.verdict import verdict
     sc = resolve(name, overrides, duration)
     if mode not in ('direct', 'lockstep', 'live'):
         raise ValueError(f"mode {mode!r} is not 'direct', 'lockstep' or 'live'")
@@ -70,47 +73,50 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
     t0 = time.perf_counter()
     if mode == 'direct':
         from launch_scripts.graph.direct import run_direct
-        published, recorded, interrupted, sim = run_direct(sc, folder / 'bag',
-                                                           progress=progress, topics=topics)
+        o = run_direct(sc, folder / 'bag', progress=progress, topics=topics)
     elif mode == 'lockstep':
         from launch_scripts.graph.lockstep import run_lockstep
-        published, recorded, interrupted, sim = run_lockstep(sc, folder, progress=progress,
-                                                             topics=topics)
+        o = run_lockstep(sc, folder, progress=progress, topics=topics)
     else:
         from launch_scripts.graph.live import run_live
-        published, recorded, interrupted, sim = run_live(sc, folder, progress=progress,
-                                                         real_time_factor=real_time_factor)
+        o = run_live(sc, folder, progress=progress, real_time_factor=real_time_factor)
     wall = time.perf_counter() - t0
-    lost = {t: n - recorded.get(t, 0) for t, n in published.items() if n != recorded.get(t, 0)}
+    sim = o.sim_time
+    lost = {t: n - o.recorded.get(t, 0) for t, n in o.published.items()
+            if n != o.recorded.get(t, 0)}
     summary: dict[str, Any] = {'scenario': sc.name, 'mode': mode, 'sim_time': sim,
-                               'wall_time': wall, 'interrupted': interrupted,
-                               'messages_published': sum(published.values()),
-                               'messages_recorded': sum(recorded.values()),
-                               'messages_lost': lost}
-    if (folder / 'node_stats.json').exists():
-        stats = json.loads((folder / 'node_stats.json').read_text())
-        summary['node_stats'] = stats
-        plant = stats.get('robot_plant', {})
-        late = plant.get('late_steps')
-        if late is not None and sim > 0:
-            summary['late_plant_steps'] = late
-            summary['late_plant_step_share'] = late / max(1.0, sim / 0.004)
-        if plant.get('paced_wall_us') and plant.get('paced_steps', 0) > 1:
+                               'wall_time': wall, 'interrupted': o.interrupted,
+                               'messages_published': sum(o.published.values()),
+                               'messages_recorded': sum(o.recorded.values()),
+                               'messages_lost': lost, 'node_stats': o.node_stats}
+    (folder / 'node_stats.json').write_text(json.dumps(o.node_stats, indent=2) + '\n')
+    late_share = None
+    plant = o.node_stats.get(sc.graph.time_master.name, {})
+    if mode == 'live' and plant.get('paced_steps'):
+        late_share = plant['late_steps'] / plant['paced_steps']
+        summary['late_plant_steps'] = plant['late_steps']
+        summary['late_plant_step_share'] = late_share
+        if plant.get('paced_wall_us') and plant['paced_steps'] > 1:
             # Sim time per wall time while the plant was pacing (start-up and shutdown of the
             # processes excluded): what "holds 1.0x real time" is measured on.
             exchange = float(sc.params['robot_plant'].get('exchange_period', 0.004))
             summary['paced_real_time_factor'] = ((plant['paced_steps'] - 1) * exchange
                                                  / (plant['paced_wall_us'] * 1e-6))
-    png = js = None
+    status, reasons = verdict(interrupted=o.interrupted, lost=lost, node_errors=o.errors,
+                              node_faults=o.faults, late_share=late_share, died=o.died)
+    summary.update(status=status, reasons=reasons)
+    png = None
+    js = folder / 'summary.json'
     if report:
         from launch_scripts.app.report import write_report
-        figures, png, js = write_report(folder / 'bag', out_dir=folder,
-                                        real_time_factor=sim / wall if wall > 0 else None)
+        figures, png, _ = write_report(folder / 'bag', out_dir=folder, summary=summary,
+                                       real_time_factor=sim / wall if wall > 0 else None)
         summary.update(figures)
-        js.write_text(json.dumps(summary, indent=2) + '\n')
+    summary['status'], summary['reasons'] = status, reasons  # the report's figures never win
+    js.write_text(json.dumps(summary, indent=2) + '\n')
     return RunResult(out=folder, bag=folder / 'bag', summary=summary, summary_json=js,
-                     report_png=png, interrupted=interrupted, sim_time=sim, wall_time=wall,
-                     published=published, recorded=recorded)
+                     report_png=png, interrupted=o.interrupted, sim_time=sim, wall_time=wall,
+                     published=o.published, recorded=o.recorded)
 
 
 def play_bag(bag: Path, overrides: dict[str, Any]) -> Any:

@@ -17,12 +17,17 @@ as stamped with the receiving node's sim time.
 
 A block never logs and never raises on a bad input: it counts the drop by reason
 (:meth:`Block.drop`) and leaves a note (:attr:`Block.notes`, ``(level, text)``) that the node
-logs (throttled) and a direct run collects. Pure: no rclpy.
+logs (throttled). What makes a run fail (a refused program, a state that is not finite) it
+reports with :meth:`Block.fail`, a latched fault with :meth:`Block.fault`; the run's verdict
+(``launch_scripts.app.verdict``) is made of them. Pure: no rclpy.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
+
+from launch_scripts.common.paramspec import param
 
 V = TypeVar('V')
 #: One output: ``(port, stamp_ns, value)``.
@@ -104,6 +109,19 @@ class Held(Generic[V]):
         self.taken = -1
 
 
+@dataclass(frozen=True)
+class InputParams:
+    """How a node screens the stamps of its inputs (the node adapter's, not the block's)."""
+
+    stamp_horizon: float = param(1.0, unit='s', lo=0.004, hi=3600.0,
+                                 desc="a stamped input more than this ahead of the node's own "
+                                 'time (or behind it, for a held input) is dropped and counted; '
+                                 'a trigger this far behind is a jump back of sim time (held '
+                                 'inputs are cleared)',
+                                 source='[est: 250 exchange periods; a live node lagging more '
+                                 'is broken anyway]')
+
+
 class Block:
     """Base of every block (see the module docstring).
 
@@ -117,6 +135,8 @@ class Block:
     def __init__(self) -> None:
         self.notes: list[tuple[str, str]] = []
         self.dropped: dict[str, int] = {}
+        self.errors: dict[str, str] = {}
+        self.faults: dict[str, str] = {}
 
     def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
         """Take one input; return the outputs it causes."""
@@ -130,6 +150,16 @@ class Block:
         """The time master's outputs after one exchange period."""
         raise NotImplementedError(f'{type(self).__name__} is not a time master')
 
+    def reset_inputs(self) -> None:
+        """Forget every held input (sim time jumped back): every :class:`Held` of the block,
+        also inside a dict or a list."""
+        for value in vars(self).values():
+            items = value.values() if isinstance(value, dict) else (
+                value if isinstance(value, list) else (value,))
+            for item in items:
+                if isinstance(item, Held):
+                    item.clear()
+
     def note(self, level: str, text: str) -> None:
         """Leave a message for the node's log (``level``: info, warning, error)."""
         self.notes.append((level, text))
@@ -138,6 +168,16 @@ class Block:
         """Count a refused input under ``reason`` and note why."""
         self.dropped[reason] = self.dropped.get(reason, 0) + 1
         self.notes.append(('warning', f'dropped: {text}'))
+
+    def fail(self, kind: str, text: str) -> None:
+        """Report an error that makes the run fail (kept: the first of each ``kind``)."""
+        self.errors.setdefault(kind, text)
+        self.notes.append(('error', text))
+
+    def fault(self, kind: str, text: str) -> None:
+        """Report a latched fault of the process or the controller (the first of each kind)."""
+        self.faults.setdefault(kind, text)
+        self.notes.append(('error', text))
 
     @property
     def bad_messages(self) -> int:

@@ -115,17 +115,24 @@ class ParamGroup:
     ``prefix`` is put before its field names in the node's parameters (``robot.``); ``source``
     names the node whose resolved values of the same class a scenario copies into this node
     (one source per fact: the robot description is resolved once, for the plant, and every node
-    that needs it takes the same values).
+    that needs it takes the same values). ``adapter``: the parameters are the node adapter's
+    (``launch_scripts.ros.block_node``), not passed to the block.
     """
 
     cls: str
     prefix: str = ''
     source: str | None = None
+    adapter: bool = False
 
     def load(self) -> type:
         module, name = self.cls.split(':')
         found: type = getattr(importlib.import_module(module), name)
         return found
+
+
+#: The adapter's screening of input stamps, a parameter group of every node (``input.*``).
+INPUT_PARAMS = ParamGroup('launch_scripts.common.block:InputParams', prefix='input.',
+                          adapter=True)
 
 
 @dataclass(frozen=True)
@@ -174,16 +181,21 @@ class NodeSpec:
         found: type = getattr(importlib.import_module(module), name)
         return found
 
+    def all_params(self) -> tuple[ParamGroup, ...]:
+        """The node's parameter groups: its own and the adapter's input screening."""
+        return self.params + (INPUT_PARAMS,)
+
     def param_classes(self) -> list[tuple[type, str]]:
-        """``(params dataclass, prefix)`` of each :class:`ParamGroup`, in order."""
-        return [(g.load(), g.prefix) for g in self.params]
+        """``(params dataclass, prefix)`` of each parameter group, in order (the block's, then
+        the adapter's)."""
+        return [(g.load(), g.prefix) for g in self.all_params()]
 
     def build_block(self, values: dict[str, Any]) -> Any:
         """The node's block from its resolved parameters (unknown keys and bad values raise
         ValueError naming node, key, value and range)."""
         from launch_scripts.common.paramspec import build_many
         params = build_many(self.param_classes(), values, where=self.name)
-        return self.load_block()(*params)
+        return self.load_block()(*params[:len(self.params)])
 
     def input_topics(self) -> dict[str, Input]:
         return {i.topic: i for i in self.inputs}

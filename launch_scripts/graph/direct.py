@@ -23,9 +23,10 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from launch_scripts.bags.catalogue import topics_of
-from launch_scripts.bags.writer import BagWriter
+from launch_scripts.bags.writer import BagWriter, ChunkPolicy
 from launch_scripts.common.block import Block, Out
 from launch_scripts.graph.description import CELL, codec, Graph
+from launch_scripts.graph.outcome import block_reports, RunOutcome
 from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
 
@@ -72,6 +73,11 @@ class DirectGraph:
     def block(self, name: str) -> Any:
         """The block of node ``name``."""
         return self.blocks[name]
+
+    @property
+    def failed(self) -> bool:
+        """A block reported an error (the run cannot go on meaningfully)."""
+        return any(b.errors for b in self.blocks.values())
 
     @property
     def t_ns(self) -> int:
@@ -122,14 +128,15 @@ class DirectGraph:
 
 
 def run_direct(sc: Scenario, bag: Path, *, progress: bool = True,
-               topics: Sequence[str] | None = None
-               ) -> tuple[dict[str, int], dict[str, int], bool, float]:
-    """Run a scenario directly and write its bag; returns (published, recorded, interrupted,
-    sim time) like the other runners (published == recorded by construction here)."""
+               topics: Sequence[str] | None = None) -> RunOutcome:
+    """Run a scenario directly and write its bag (published == recorded by construction). The
+    run stops at the first error a block reports (a refused program, a state gone NaN)."""
     from launch_scripts.ros.env import StopFlag
 
     catalogue = topics_of(sc.graph)
-    writer = BagWriter(Path(bag), {t: catalogue[t] for t in (topics or catalogue)})
+    # Chunks closed by size and message time only: a direct bag is the same file every run.
+    writer = BagWriter(Path(bag), {t: catalogue[t] for t in (topics or catalogue)},
+                       chunking=ChunkPolicy(period=0.0))
     cell = DirectGraph(sc.params, writer, graph=sc.graph)
     period = cell.master.params.exchange_period
     steps = int(round(sc.duration / period))
@@ -143,6 +150,8 @@ def run_direct(sc: Scenario, bag: Path, *, progress: bool = True,
                 if stop.stopped:
                     interrupted = True
                     break
+                if cell.failed:
+                    break
                 cell.step()
                 sim = cell.t_ns * 1e-9
                 bar.update(sim)
@@ -150,4 +159,5 @@ def run_direct(sc: Scenario, bag: Path, *, progress: bool = True,
         bar.close(sim)
         writer.close()
     counts = dict(writer.counts)
-    return counts, counts, interrupted, sim
+    stats, errors, faults = block_reports(cell.blocks.items())
+    return RunOutcome(counts, counts, interrupted, sim, stats, errors, faults)

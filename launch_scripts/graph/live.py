@@ -15,9 +15,10 @@ import time
 from typing import Any
 
 from launch_scripts.bags.catalogue import TOPICS, topics_of
+from launch_scripts.graph.outcome import RunOutcome
 from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
-from launch_scripts.ros.env import StopFlag
+from launch_scripts.ros.env import PARENT_ENV, StopFlag
 
 
 def _executable(exe: str) -> list[str]:
@@ -44,8 +45,10 @@ def _last_line(log: Path) -> str:
 
 
 def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
-             real_time_factor: float = 1.0) -> tuple[dict[str, int], dict[str, int], bool, float]:
-    """One process per node, paced to wall clock (see module docstring)."""
+             real_time_factor: float = 1.0) -> RunOutcome:
+    """One process per node, paced to wall clock (see module docstring). Every node process dies
+    with this one (``PR_SET_PDEATHSIG``); a node that exits during the run ends it (its last log
+    line in :attr:`RunOutcome.died`)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -58,7 +61,8 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     others = [n for n in graph.nodes if not n.time_master]
 
     counts_dir = Path(tempfile.mkdtemp(prefix='fsw_counts_'))
-    env = dict(os.environ, FSW_CELL_COUNTS_DIR=str(counts_dir))
+    env = dict(os.environ, FSW_CELL_COUNTS_DIR=str(counts_dir),
+               **{PARENT_ENV: str(os.getpid())})
     params_file = folder / 'parameters.yaml'
     procs: dict[str, subprocess.Popen[bytes]] = {}
     logs = folder / 'logs'
@@ -82,6 +86,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(watcher)
     interrupted = False
+    died: list[str] = []
     try:
         start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}', '-p',
                                                f'topics:={json.dumps(list(topics_of(graph)))}'])
@@ -126,7 +131,9 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
                 bar.update(sim[0])
                 dead = [n for n, p in procs.items() if p.poll() is not None]
                 if dead:
-                    raise RuntimeError(f'{dead} exited early; logs in {logs}')
+                    died = [f'{n} exited at {sim[0]:.3f} s (status {procs[n].returncode}): '
+                            f'{_last_line(logs / (n + ".log"))}' for n in dead]
+                    break
                 if sim[0] == 0.0 and time.monotonic() > start_by:
                     raise RuntimeError(f'{master.name} did not start the clock in time (it '
                                        f'waits for {matches} matched subscriptions of its '
@@ -151,18 +158,30 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
                 time.sleep(0.5)  # the recorder's last messages are in flight
         watcher.destroy_node()
         rclpy.try_shutdown(context=ctx)
+        published, stats, errors, faults = _read_counts(counts_dir)
+        shutil.rmtree(counts_dir, ignore_errors=True)
+    from launch_scripts.bags.reader import bag_info
+    recorded = {t.name: t.count for t in bag_info(folder / 'bag').topics}
+    return RunOutcome(published, recorded, interrupted, sim[0], stats, errors, faults, died)
+
+
+def _read_counts(counts_dir: Path) -> tuple[dict[str, int], dict[str, dict[str, int]],
+                                            dict[str, list[str]], dict[str, list[str]]]:
+    """What the node processes wrote at exit: published counts, counters, errors, faults."""
     published: dict[str, int] = {}
     stats: dict[str, dict[str, int]] = {}
+    errors: dict[str, list[str]] = {}
+    faults: dict[str, list[str]] = {}
     for f in counts_dir.glob('*.json'):
         doc = json.loads(f.read_text())
         stats[f.stem] = doc['stats']
+        if doc.get('errors'):
+            errors[f.stem] = doc['errors']
+        if doc.get('faults'):
+            faults[f.stem] = doc['faults']
         if f.stem == 'bag_recorder':
             continue
         for topic, n in doc['published'].items():
             if topic in TOPICS:
                 published[topic] = published.get(topic, 0) + n
-    (folder / 'node_stats.json').write_text(json.dumps(stats, indent=2) + '\n')
-    shutil.rmtree(counts_dir, ignore_errors=True)
-    from launch_scripts.bags.reader import bag_info
-    recorded = {t.name: t.count for t in bag_info(folder / 'bag').topics}
-    return published, recorded, interrupted, sim[0]
+    return published, stats, errors, faults

@@ -28,6 +28,7 @@ from typing import Any, Callable, Iterable, Sequence
 from rclpy.context import Context
 from rclpy.node import Node
 
+from launch_scripts.graph.outcome import block_reports, RunOutcome
 from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
 from launch_scripts.ros.env import StopFlag
@@ -137,9 +138,10 @@ def _node_kwargs(ctx: Any, params: dict[str, Any]) -> dict[str, Any]:
 
 def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
                  executor: str = 'events', topics: Sequence[str] | None = None
-                 ) -> tuple[dict[str, int], dict[str, int], bool, float]:
-    """All nodes in one process (see module docstring). Returns published and recorded counts,
-    whether Ctrl-C stopped it, and the sim time reached."""
+                 ) -> RunOutcome:
+    """All nodes in one process (see module docstring): published and recorded counts, whether
+    Ctrl-C stopped it, the sim time reached, the nodes' counters, errors and faults. The run
+    stops at the first error a block reports (a refused program, a state gone NaN)."""
     import rclpy
     from rclpy.context import Context
 
@@ -157,8 +159,8 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
     interrupted = False
     sim = 0.0
     try:
-        # The plant first: its t = 0 publish at construction reaches nobody; it is published
-        # again once the graph is matched, so every node starts from the same t = 0 inputs.
+        # The time master publishes t = 0 once the graph is matched, so every node starts from
+        # the same t = 0 inputs.
         graph = sc.graph
         for spec in graph.nodes:
             nodes.append(node_class(spec)(spec, graph=graph,
@@ -178,9 +180,12 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
         steps = int(round(sc.duration / period))
         bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} lockstep')
         with StopFlag() as stop:
+            blocks = [node.block for node in nodes[:-1]]
             for k in range(steps):
                 if stop.stopped:
                     interrupted = True
+                    break
+                if any(b.errors for b in blocks):
                     break
                 runner.step()
                 sim = (k + 1) * period
@@ -193,7 +198,10 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
                 if topic in (topics or catalogue):
                     published[topic] = published.get(topic, 0) + n - base.get(topic, 0)
         runner.shutdown()
-        return published, recorded, interrupted, sim
+        stats, errors, faults = block_reports((n.get_name(), n.block) for n in nodes[:-1])
+        for node in nodes[:-1]:
+            stats[node.get_name()] = node.stats()
+        return RunOutcome(published, recorded, interrupted, sim, stats, errors, faults)
     finally:
         for node in nodes:
             node.destroy_node()

@@ -108,10 +108,12 @@ class Scenario:
         return self.replace(explicit=explicit)
 
     def build(self, node: str) -> tuple[Any, ...]:
-        """The params instances of ``node`` (its params dataclasses, in the graph's order)."""
+        """The params instances of ``node``'s block (its params dataclasses, in the graph's
+        order; the adapter's ``input.*`` are validated, not returned)."""
         from launch_scripts.common.paramspec import build_many
-        return build_many(self.graph.node(node).param_classes(), self.params.get(node, {}),
-                          where=node)
+        spec = self.graph.node(node)
+        built = build_many(spec.param_classes(), self.params.get(node, {}), where=node)
+        return built[:len(spec.params)]
 
     def params_yaml(self) -> str:
         """The resolved parameters as one ROS 2 params file (all nodes)."""

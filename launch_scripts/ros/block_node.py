@@ -60,7 +60,10 @@ class BlockNode(CountingNode):
         spec = spec or graph.node(self.node_name)
         super().__init__(spec.name, **node_kwargs)
         self.spec = spec
-        self.block = spec.load_block()(*declare_params(self, *spec.param_classes()))
+        params = declare_params(self, *spec.param_classes())
+        self.block = spec.load_block()(*params[:len(spec.params)])
+        self.horizon_ns = int(round(params[-1].stamp_horizon * 1e9))
+        self._t_trigger: int | None = None   # newest trigger stamp taken: the node's own time
         catalogue = graph.catalogue
         self._pub: dict[str, tuple[Any, Callable[[int, Any], bytes]]] = {}
         self._optional: set[str] = set()
@@ -73,14 +76,15 @@ class BlockNode(CountingNode):
         for inp in spec.inputs:
             t = catalogue[inp.topic]
             self.create_subscription(msg_class(t.msgtype), inp.topic,
-                                     self._callback(inp.port, codec(t).decode, not t.stamped),
+                                     self._callback(inp.port, codec(t).decode, not t.stamped,
+                                                    inp.role == 'trigger'),
                                      _SUB_QOS[t.sub_qos or t.qos], raw=True)
         for srv in spec.services:
             self._service(srv.name, srv.srvtype, getattr(self.block, srv.method))
         self._log_notes()
 
     def _callback(self, port: str, decode: Callable[[bytes], tuple[int, Any]],
-                  at_receipt: bool) -> Callable[[bytes], None]:
+                  at_receipt: bool, trigger: bool) -> Callable[[bytes], None]:
         block = self.block
 
         def on_message(raw: bytes) -> None:
@@ -92,8 +96,54 @@ class BlockNode(CountingNode):
                 return
             if at_receipt:  # a type without a stamp: the node's sim time stamps it
                 ns = self.get_clock().now().nanoseconds
-            self.publish_outputs(block.on_input(port, ns, value))
+            else:
+                why = self._screen(ns, trigger)
+                if why is not None:
+                    block.drop(why, f'{port}: stamp {ns * 1e-9:.6f} s is {why} (node time '
+                               f'{self.own_time_ns() * 1e-9:.6f} s, horizon '
+                               f'{self.horizon_ns * 1e-9:g} s)')
+                    self._log_notes()
+                    return
+            try:
+                outs = block.on_input(port, ns, value)
+            except Exception as exc:  # no input may crash the node
+                block.drop('exception', f'{port}: {type(exc).__name__}: {exc}')
+                self._log_notes()
+                return
+            self.publish_outputs(outs)
         return on_message
+
+    def own_time_ns(self) -> int:
+        """The node's own time [ns]: its newest trigger stamp, else its sim clock."""
+        if self._t_trigger is not None:
+            return self._t_trigger
+        return int(self.get_clock().now().nanoseconds)
+
+    def _screen(self, ns: int, trigger: bool) -> str | None:
+        """Why a stamp is refused (``future``, ``past``), or None. A trigger far behind the
+        node's time is a jump back of sim time: the held inputs are cleared, the trigger
+        taken (as ROS nodes do on a time jump)."""
+        h = self.horizon_ns
+        last = self._t_trigger
+        if trigger:
+            if last is None:
+                ref = int(self.get_clock().now().nanoseconds)
+                if ref and ns > ref + h:
+                    return 'future'
+            elif ns > last + h:
+                return 'future'
+            elif ns < last - h:
+                self.block.reset_inputs()
+                self.get_logger().warning(f'sim time jumped back from {last * 1e-9:.3f} s to '
+                                          f'{ns * 1e-9:.3f} s: held inputs cleared')
+            self._t_trigger = ns if last is None or ns < last - h else max(last, ns)
+            return None
+        ref = self.own_time_ns()
+        if ns > ref + h:
+            return 'future'
+        if ns < ref - h:
+            return 'past'
+        return None
 
     def _service(self, name: str, srvtype: str, method: Callable[..., tuple[bool, str]]
                  ) -> None:
@@ -135,6 +185,14 @@ class BlockNode(CountingNode):
     def bad_messages(self) -> int:
         return int(self.block.bad_messages)
 
+    def failed(self) -> bool:
+        """The block reported an error: the node stops (``run_node``)."""
+        return bool(self.block.errors)
+
+    def reports(self) -> dict[str, list[str]]:
+        return {'errors': list(self.block.errors.values()),
+                'faults': list(self.block.faults.values())}
+
     def stats(self) -> dict[str, int]:
         out: dict[str, int] = self.block.stats()
         return out
@@ -173,6 +231,9 @@ class TimeMasterNode(BlockNode):
 
     @property
     def t_ns(self) -> int:
+        return int(self.block.t_ns)
+
+    def own_time_ns(self) -> int:
         return int(self.block.t_ns)
 
     def advance(self) -> None:

@@ -57,6 +57,24 @@ def apply_defaults() -> None:
     os.environ['AMENT_PREFIX_PATH'] = os.pathsep.join(paths)
 
 
+PARENT_ENV = 'FSW_CELL_PARENT_PID'
+
+
+def die_with_parent() -> None:
+    """Started by a runner (``FSW_CELL_PARENT_PID`` in the environment): ask the kernel to send
+    SIGTERM when the parent dies (Linux ``PR_SET_PDEATHSIG``), so no node process outlives a
+    killed ``fsw-cell``; exit at once if the parent is gone already. A no-op elsewhere."""
+    want = os.environ.get(PARENT_ENV)
+    if not want:
+        return
+    if sys.platform.startswith('linux'):
+        import ctypes
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    if str(os.getppid()) != want:
+        sys.exit(1)
+
+
 class StopFlag:
     """SIGINT/SIGTERM set a flag that the run loop polls between steps (a KeyboardInterrupt
     raised inside the executor's C++ code would not be catchable cleanly). Restores the previous

@@ -15,6 +15,7 @@ import gc
 import json
 import os
 from pathlib import Path
+import sys
 from typing import Any, Callable
 import weakref
 
@@ -103,12 +104,16 @@ class CountingNode(Node):
         """Integer counters of the node for the run summary (subclasses add theirs)."""
         return {}
 
+    def reports(self) -> dict[str, list[str]]:
+        """``errors`` and ``faults`` the node reported (subclasses fill them)."""
+        return {'errors': [], 'faults': []}
+
     def destroy_node(self) -> None:
         folder = os.environ.get('FSW_CELL_COUNTS_DIR')
         if folder:
             path = Path(folder) / f'{self.get_name()}.json'
             path.write_text(json.dumps({'published': self.published_counts(),
-                                        'stats': self.stats()}))
+                                        'stats': self.stats(), **self.reports()}))
         super().destroy_node()
 
     def create_publisher(self, msg_type: Any, topic: str, qos_profile: Any,
@@ -167,25 +172,46 @@ def run_node(node_class: Callable[[], Node], args: list[str] | None = None, *,
              events: bool = True) -> None:
     """The Jazzy ``main()`` of every fsw_cell node, written once.
 
-    Environment defaults, ``rclpy.init``, construct, spin (EventsExecutor, or the
-    SingleThreadedExecutor with ``events=False``) until SIGINT/SIGTERM, then wait (up to 2 s)
-    until every reliable message already published is acknowledged by its subscribers — so a
-    recorder still catching up loses nothing — destroy, ``try_shutdown``. The signals set a flag
-    instead of rclpy's default handler, which would invalidate the context at once.
+    Environment defaults (and, started by a runner, death with the parent process),
+    ``rclpy.init``, construct, spin (EventsExecutor, or the SingleThreadedExecutor with
+    ``events=False``) until SIGINT/SIGTERM — or until the node's block reports an error (a
+    refused program, a state gone NaN: the node stops, exit status 1) — then wait (up to 2 s)
+    until every reliable message already published is acknowledged by its subscribers, so a
+    recorder still catching up loses nothing; destroy, ``try_shutdown``. The signals set a flag
+    instead of rclpy's default handler, which would invalidate the context at once. A bad
+    params file or parameter is one line on stderr and exit status 2 (the traceback with
+    ``FSW_CELL_DEBUG=1``).
     """
     import rclpy
     from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
-    from launch_scripts.ros.env import apply_defaults, StopFlag
+    from launch_scripts.ros.env import apply_defaults, die_with_parent, StopFlag
 
     apply_defaults()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    die_with_parent()
+    debug = bool(os.environ.get('FSW_CELL_DEBUG'))
+    name = getattr(node_class, 'node_name', '') or getattr(node_class, '__name__', 'node')
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RuntimeError as exc:  # rcl refused the arguments (e.g. a params file it cannot parse)
+        if debug:
+            raise
+        print(f'{name}: error: {str(exc).splitlines()[0]}', file=sys.stderr)
+        sys.exit(2)
     node = None
+    code = 0
     try:
         with StopFlag() as stop:
-            node = node_class()
+            try:
+                node = node_class()
+            except (ValueError, FileNotFoundError) as exc:  # a parameter or a file refused
+                if debug:
+                    raise
+                print(f'{name}: error: {exc}', file=sys.stderr)
+                code = 2
+                return
             # Everything built so far lives as long as the process: move it out of the
             # collector's generations so that a full collection during the run walks only what
             # the run allocates (shorter pauses in the paced steps).
@@ -193,8 +219,12 @@ def run_node(node_class: Callable[[], Node], args: list[str] | None = None, *,
             gc.freeze()
             executor = make_executor(node.context, 'events' if events else 'single')
             executor.add_node(node)
+            failed = getattr(node, 'failed', None)
             while not stop.stopped and node.context.ok():
                 executor.spin_once(timeout_sec=0.1)
+                if failed is not None and failed():
+                    code = 1
+                    break
         for pub in node.publishers:
             pub.wait_for_all_acked(Duration(seconds=2.0))
         executor.remove_node(node)
@@ -205,3 +235,5 @@ def run_node(node_class: Callable[[], Node], args: list[str] | None = None, *,
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        if code:
+            sys.exit(code)

@@ -1,0 +1,53 @@
+"""What a run of the graph returns, whatever the mode (pure data)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Iterable
+
+
+@dataclass
+class RunOutcome:
+    """Counts and reports of one run.
+
+    Attributes
+    ----------
+    published, recorded : dict
+        Topic -> messages the nodes published / the bag holds.
+    interrupted : bool
+        Stopped by SIGINT/SIGTERM before its duration.
+    sim_time : float
+        Sim time reached [s].
+    node_stats : dict
+        Node -> its integer counters (``bad_messages``, ``dropped_<reason>``, ``late_steps``, ...).
+    errors, faults : dict
+        Node -> the errors and faults its block reported (``launch_scripts.common.block``).
+    died : list of str
+        Node processes that exited before the end, with why (live mode).
+    """
+
+    published: dict[str, int]
+    recorded: dict[str, int]
+    interrupted: bool
+    sim_time: float
+    node_stats: dict[str, dict[str, int]] = field(default_factory=dict)
+    errors: dict[str, list[str]] = field(default_factory=dict)
+    faults: dict[str, list[str]] = field(default_factory=dict)
+    died: list[str] = field(default_factory=list)
+
+
+Reports = tuple[dict[str, dict[str, int]], dict[str, list[str]], dict[str, list[str]]]
+
+
+def block_reports(blocks: Iterable[tuple[str, Any]]) -> Reports:
+    """``(node_stats, errors, faults)`` of ``(node name, block)`` pairs."""
+    stats: dict[str, dict[str, int]] = {}
+    errors: dict[str, list[str]] = {}
+    faults: dict[str, list[str]] = {}
+    for name, blk in blocks:
+        stats[name] = blk.stats()
+        if blk.errors:
+            errors[name] = list(blk.errors.values())
+        if blk.faults:
+            faults[name] = list(blk.faults.values())
+    return stats, errors, faults
