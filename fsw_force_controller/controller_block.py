@@ -57,10 +57,9 @@ class ControllerBlock(Block):
                           f'the last computation at {self.done_ns * 1e-9:.6f} s')
                 return []
             if not np.all(np.isfinite(value)):
-                # The law counts and skips it (its ``nan_samples`` counter).
-                self.note('warning', f'/ft_sensor/wrench: NaN/inf sample {value.tolist()} '
-                          'ignored')
-            elif float(np.abs(value[:3]).max()) > self.params.sensor_force_max:
+                self.drop('nan', f'/ft_sensor/wrench: NaN/inf sample {value.tolist()}')
+                return []
+            if float(np.abs(value[:3]).max()) > self.params.sensor_force_max:
                 self.drop('range', f'/ft_sensor/wrench: force {value[:3].tolist()} N beyond '
                           f'sensor_force_max {self.params.sensor_force_max:g} N')
                 return []

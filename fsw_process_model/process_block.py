@@ -191,6 +191,8 @@ class ProcessBlock(Block):
         p, R = self._nominal.pop(ns)
         for k in [k for k in self._nominal if k < ns]:
             del self._nominal[k]
+            self.drop('unpaired', f'/tcp_pose_nominal stamped {k * 1e-9:.6f} s never got its '
+                      'force')
         depth, grad = plunge_depth(self.params, p)
         comp = compensated_depth(self.params, depth, grad, R[:, 2], self._force[ns])
         return [('plunge_depth_nominal', ns, float(depth)),

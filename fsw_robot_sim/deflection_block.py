@@ -28,6 +28,7 @@ from fsw_robot_sim.description import RobotParams
 from launch_scripts.common.block import Block, Held, Out
 
 _FIRST_DT = 0.004   # [s] dt of the first cycle (no previous one)
+_Q_SLACK = 0.5      # [rad] a joint angle this far beyond its limit is not a real reading
 
 
 class DeflectionBlock(Block):
@@ -48,13 +49,33 @@ class DeflectionBlock(Block):
 
     def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
         if port in self._now:
-            self._now[port][ns] = value if port == 'ft_wrench' else value[0]
+            v = np.asarray(value if port == 'ft_wrench' else value[0], dtype=np.float64)
+            why = self._refused(port, v)
+            if why is not None:
+                self.drop(*why)
+                return []
+            self._now[port][ns] = v
             return self._try(ns)
         if port == 'tcp_pose_programmed':
             self._prog.put(ns, value)
         elif port == 'offset':
             self._offset.put(ns, value)
         return []
+
+    def _refused(self, port: str, v: Any) -> tuple[str, str] | None:
+        """(reason, text) when a trigger input is not a sample of the real robot."""
+        if v.shape != (6,) or not np.all(np.isfinite(v)):
+            return 'nan', f'{port}: {v.tolist()} must be 6 finite values'
+        if port == 'ft_wrench':
+            if float(np.abs(v[:3]).max()) > self.params.force_max or float(
+                    np.abs(v[3:]).max()) > self.params.torque_max:
+                return 'range', (f'ft_wrench: {v.tolist()} beyond force_max '
+                                 f'{self.params.force_max:g} N / torque_max '
+                                 f'{self.params.torque_max:g} N*m')
+        elif (np.any(v < np.array(self.robot.q_min) - _Q_SLACK)
+              or np.any(v > np.array(self.robot.q_max) + _Q_SLACK)):
+            return 'range', f'{port}: {v.tolist()} beyond the joint limits by > {_Q_SLACK} rad'
+        return None
 
     def _travel(self, ns: int) -> Any:
         """Programmed TCP velocity in the tool frame [m/s] from the two newest programmed
@@ -74,9 +95,10 @@ class DeflectionBlock(Block):
         if any(ns not in d for d in now.values()):
             return []
         F, q, q_motor = (now[k].pop(ns) for k in ('ft_wrench', 'joint_states', 'motor_states'))
-        for d in now.values():
+        for port, d in now.items():
             for k in [k for k in d if k <= ns]:
                 del d[k]
+                self.drop('unpaired', f'{port} stamped {k * 1e-9:.6f} s never got its pair')
         if self.last_ns is not None and ns <= self.last_ns:
             return []
         dt = _FIRST_DT if self.last_ns is None else (ns - self.last_ns) * 1e-9

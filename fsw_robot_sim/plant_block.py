@@ -33,6 +33,9 @@ from launch_scripts.common import cdr
 from launch_scripts.common.block import Block, Held, Out
 
 _JAC_KEPT = 8   # linearisations kept by stamp, waiting for their wrench
+# A setpoint beyond the joint limits is clamped (and counted); this far beyond, it is no setpoint.
+_Q_SLACK = 0.5   # [rad]
+_V_SLACK = 10.0  # [1] times v_max
 _K_MAX = 1.0e12  # [N/m, N*s/m] bound of a contact stiffness or damping (a steel block ~1e10)
 
 
@@ -72,6 +75,13 @@ class PlantBlock(Block):
             if not _finite(q, 6) or (len(v) and not _finite(v, 6)):
                 self.drop('nan', f'/joint_command: position {np.asarray(q).tolist()} velocity '
                           f'{np.asarray(v).tolist()} must be 6 finite values')
+                return []
+            lo, hi = np.array(self.robot.q_min), np.array(self.robot.q_max)
+            if np.any(q < lo - _Q_SLACK) or np.any(q > hi + _Q_SLACK) or (
+                    len(v) and np.any(np.abs(v) > _V_SLACK * np.array(self.robot.v_max))):
+                self.drop('range', f'/joint_command: position {np.asarray(q).tolist()} or '
+                          f'velocity {np.asarray(v).tolist()} far beyond the joint limits (more '
+                          f'than {_Q_SLACK} rad, {_V_SLACK}x v_max)')
                 return []
             self._cmd.put(ns, JointCommand(t=ns * 1e-9, q=q, v=v if len(v) else np.zeros(6)))
         elif port == 'wrench':

@@ -36,6 +36,7 @@ from launch_scripts.common.block import Block, Held, Out
 
 
 _ZERO3 = np.zeros(3)
+_GRID_NS = 1000   # sim time advances in whole microseconds (any exchange period is)
 _Q_SLACK = 0.5   # [rad] a motor angle this far beyond its joint limit is not a real reading
 
 
@@ -57,8 +58,13 @@ class TrajectoryBlock(Block):
         self._corr: Held[Any] = Held()
         self._motor: Held[Any] = Held()
         self._comp: Held[Any] = Held()
+        self._last_clock = -1
         if node_params.start_from == 'q_start':
             self._plan(np.array(node_params.q_start), raise_errors=True)
+
+    def reset_inputs(self) -> None:
+        super().reset_inputs()
+        self._last_clock = -1
 
     def _plan(self, q0: Any, raise_errors: bool = False) -> None:
         try:
@@ -82,6 +88,14 @@ class TrajectoryBlock(Block):
 
     def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
         if port == 'clock':
+            if ns % _GRID_NS:
+                self.drop('off_grid', f'/clock {ns * 1e-9:.9f} s is not a whole microsecond')
+                return []
+            if ns < self._last_clock:
+                self.drop('stale', f'/clock {ns * 1e-9:.6f} s is before the last one '
+                          f'{self._last_clock * 1e-9:.6f} s')
+                return []
+            self._last_clock = ns
             return self._cycle(ns)
         if port in ('correction', 'compensation'):
             what = '/rsi/correction' if port == 'correction' else '/deflection/correction'

@@ -85,9 +85,13 @@ def test_nan_force_sample_is_ignored_and_counted(graph):
     runner.step(5)
     held = drv.corr[-1].vector.z
     drv.force = float('nan')
+    n = len(drv.corr)
     runner.step(1)
-    assert drv.corr[-1].vector.z == held
-    assert drv.state[-1]['counters']['nan_samples'] == 1
+    # Dropped and counted by the node (no correction at its stamp: the generator holds the last
+    # one); the law never sees it.
+    assert drv.corr[-1].vector.z == held and len(drv.corr) == n
+    assert ctrl.block.dropped == {'nan': 1}
+    assert drv.state[-1]['counters']['nan_samples'] == 0
 
 
 def test_stale_force_stream_holds_the_correction_and_warns(graph):

@@ -69,12 +69,17 @@ def test_bad_commands_are_dropped_and_counted_and_limits_are_clamped(ros_context
         probe.cmd.publish(_command(4_000_000, q0[:5]))
         runner.step(2)
         assert plant.bad_messages == 3 and plant.block.clamped_commands == 0
-        far = q0.copy()
-        far[0] = 10.0
-        probe.cmd.publish(_command(12_000_000, far))
+        beyond = q0.copy()
+        beyond[0] = plant.block.robot.q_max[0] + 0.2  # a setpoint just beyond: clamped
+        probe.cmd.publish(_command(12_000_000, beyond))
         runner.step(2)  # delivered during the first step, taken by the second advance()
         assert plant.block.clamped_commands == 1
         assert plant.block.state.interp.q_b[0] == pytest.approx(plant.block.robot.q_max[0])
+        far = q0.copy()
+        far[0] = 10.0  # no setpoint of this robot: dropped
+        probe.cmd.publish(_command(20_000_000, far))
+        runner.step(2)
+        assert plant.block.dropped['range'] == 1 and plant.block.clamped_commands == 1
     finally:
         runner.shutdown()
 

@@ -134,8 +134,9 @@ def test_nan_poses_and_non_unit_quaternions_are_dropped_and_counted(ros_context)
     stamps = [msgconv.msg_to_ns(m.header.stamp) for m in driver.got['wrench']]
     print(f'bad messages counted: {proc.block.dropped}; wrenches at {stamps}')
     # The NaN pose, the non-unit pose and the nominal pose sent with the same quaternion; the
-    # twists of those two stamps never get a pose: counted once a later pair completes.
-    assert proc.block.dropped == {'nan': 1, 'range': 2, 'unpaired': 2}
+    # twists of those two stamps never get a pose, nor the good nominal pose of the NaN stamp
+    # a force: counted once a later stamp completes.
+    assert proc.block.dropped == {'nan': 1, 'range': 2, 'unpaired': 3}
     assert stamps == [PERIOD_NS, 4 * PERIOD_NS]
     assert all(m.wrench.force.z < -1000.0 for m in driver.got['wrench'])
 

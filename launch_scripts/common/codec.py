@@ -161,6 +161,9 @@ class Codec:
                 pos += 8 * n
         except struct.error:
             raise BadMessage(f'{what}: truncated JointState', reason='malformed') from None
+        if frame != self.frame:
+            raise BadMessage(f'{what}: frame_id {frame!r} is not {self.frame!r}',
+                             reason='frame')
         if tuple(names) != self.names:
             raise BadMessage(f'{what}: joint names {names} are not {list(self.names)}',
                              reason='names')

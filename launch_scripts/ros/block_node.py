@@ -36,6 +36,8 @@ from launch_scripts.ros.msgconv import msg_class
 from launch_scripts.ros.node import CountingNode
 from launch_scripts.ros.params import declare_params
 
+#: Out-of-horizon trigger stamps in a row, following each other, that make a jump of sim time.
+JUMP_CONFIRM = 3
 _QOS = {'sensor': qos.SENSOR, 'event': qos.EVENT, 'clock': qos.CLOCK}
 _SUB_QOS = {'sensor': qos.SENSOR, 'event': qos.EVENT_SUB, 'clock': qos.CLOCK}
 
@@ -64,6 +66,7 @@ class BlockNode(CountingNode):
         self.block = spec.load_block()(*params[:len(spec.params)])
         self.horizon_ns = int(round(params[-1].stamp_horizon * 1e9))
         self._t_trigger: int | None = None   # newest trigger stamp taken: the node's own time
+        self._jump: list[int] = []            # triggers in a row out of the horizon
         catalogue = graph.catalogue
         self._pub: dict[str, tuple[Any, Callable[[int, Any], bytes]]] = {}
         self._optional: set[str] = set()
@@ -120,29 +123,40 @@ class BlockNode(CountingNode):
         return int(self.get_clock().now().nanoseconds)
 
     def _screen(self, ns: int, trigger: bool) -> str | None:
-        """Why a stamp is refused (``future``, ``past``), or None. A trigger far behind the
-        node's time is a jump back of sim time: the held inputs are cleared, the trigger
-        taken (as ROS nodes do on a time jump)."""
+        """Why a stamp is refused (``future``, ``past``), or None.
+
+        A stamp more than ``input.stamp_horizon`` ahead of the node's own time, or behind it,
+        is refused. For triggers, :data:`JUMP_CONFIRM` such stamps in a row that follow each
+        other (non-decreasing, within the horizon) are a jump of sim time — a bag replayed in
+        a loop, a restarted simulation: the node takes the new time and clears its held inputs
+        (as ROS nodes do on a time jump). One stray message can never move the node's time.
+        """
         h = self.horizon_ns
         last = self._t_trigger
-        if trigger:
-            if last is None:
-                ref = int(self.get_clock().now().nanoseconds)
-                if ref and ns > ref + h:
-                    return 'future'
-            elif ns > last + h:
-                return 'future'
-            elif ns < last - h:
-                self.block.reset_inputs()
-                self.get_logger().warning(f'sim time jumped back from {last * 1e-9:.3f} s to '
-                                          f'{ns * 1e-9:.3f} s: held inputs cleared')
-            self._t_trigger = ns if last is None or ns < last - h else max(last, ns)
+        if last is None:
+            ref = int(self.get_clock().now().nanoseconds)
+            out = ref and (ns > ref + h or ns < ref - h)
+        else:
+            ref = last
+            out = ns > last + h or ns < last - h
+        if not trigger:
+            ref = self.own_time_ns()
+            return 'future' if ns > ref + h else 'past' if ns < ref - h else None
+        if not out:
+            self._jump.clear()
+            self._t_trigger = ns if last is None else max(last, ns)
             return None
-        ref = self.own_time_ns()
-        if ns > ref + h:
-            return 'future'
-        if ns < ref - h:
-            return 'past'
+        run = self._jump
+        if run and not (run[-1] <= ns <= run[-1] + h):
+            run.clear()
+        run.append(ns)
+        if len(run) < JUMP_CONFIRM:
+            return 'future' if ns > ref else 'past'
+        run.clear()
+        self.block.reset_inputs()
+        self.get_logger().warning(f'sim time jumped from {ref * 1e-9:.3f} s to '
+                                  f'{ns * 1e-9:.3f} s: held inputs cleared')
+        self._t_trigger = ns
         return None
 
     def _service(self, name: str, srvtype: str, method: Callable[..., tuple[bool, str]]
