@@ -29,6 +29,9 @@ from launch_scripts.common.block import Block, Held, Out
 
 _FIRST_DT = 0.004   # [s] dt of the first cycle (no previous one)
 _Q_SLACK = 0.5      # [rad] a joint angle this far beyond its limit is not a real reading
+_POSITION_MAX = 10.0    # [m] a programmed TCP this far from the cell origin is no pose of it
+_OFFSET_MAX = 0.1       # [m] a programmed pre-deformation this large is no deflection
+_TRAVEL_DT_NS = 500_000  # [ns] programmed poses at least this far apart give the travel
 
 
 class DeflectionBlock(Block):
@@ -57,8 +60,23 @@ class DeflectionBlock(Block):
             self._now[port][ns] = v
             return self._try(ns)
         if port == 'tcp_pose_programmed':
+            p, quat = value
+            if not (np.all(np.isfinite(p)) and np.all(np.isfinite(quat))):
+                self.drop('nan', f'tcp_pose_programmed: {p.tolist()} {quat.tolist()} not finite')
+                return []
+            if float(np.linalg.norm(p)) > _POSITION_MAX or abs(
+                    float(np.linalg.norm(quat)) - 1.0) > 1e-6:
+                self.drop('range', f'tcp_pose_programmed: |p| {np.linalg.norm(p):.4g} m (at '
+                          f'most {_POSITION_MAX} m), |quat| {np.linalg.norm(quat):.9g} (1)')
+                return []
             self._prog.put(ns, value)
         elif port == 'offset':
+            if not np.all(np.isfinite(value)):
+                self.drop('nan', f'offset: {value.tolist()} is not finite')
+                return []
+            if float(np.abs(value).max()) > _OFFSET_MAX:
+                self.drop('range', f'offset: {value.tolist()} m beyond {_OFFSET_MAX} m')
+                return []
             self._offset.put(ns, value)
         return []
 
@@ -83,7 +101,7 @@ class DeflectionBlock(Block):
         newest = self._prog.newest_before(ns)
         if newest is None:
             return None
-        older = self._prog.newest_before(newest[0])
+        older = self._prog.newest_before(newest[0] - _TRAVEL_DT_NS)
         if older is None:
             return None
         (t1, (p1, quat1)), (t0, (p0, _)) = newest, older

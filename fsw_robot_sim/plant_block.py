@@ -5,7 +5,9 @@ Ports (topics in ``launch_scripts.graph.description``):
 - in ``command`` (JointState: IPO setpoint position [rad], velocity [rad/s]), ``wrench``
   (wrench on the tool, tool frame [N, N·m]), ``contact_jacobian`` (``[k_d, c_d, n_x, n_y, n_z,
   stamp_ns]``): all held; :meth:`PlantBlock.advance` integrates one exchange period with the
-  newest of each stamped strictly before the end of the period, each used once;
+  newest of each stamped strictly before the end of the period, each used once — the newest
+  wrench whose linearisation has arrived (a late Jacobian never leaves the plant integrating
+  the contact against a wrench without its operating point);
 - out, every exchange and stamped with the new sim time: ``clock``, ``joint_states`` (link
   side), ``motor_states`` (motor side), ``tcp_pose``, ``tcp_pose_nominal``, ``tcp_twist``,
   ``ft_wrench`` (F/T sensor, ft_sensor frame); every ``tf_period``: ``tf`` (base_link ->
@@ -126,10 +128,13 @@ class PlantBlock(Block):
         hit = self._cmd.take_new(end)
         cmd = None if hit is None else hit[1]
         wrench = None
-        got = self._wrench.take_new(end)
+        # Never a process wrench without its linearisation (the plant extrapolates the contact
+        # with it): the newest wrench whose contact Jacobian has arrived, once one ever has.
+        jacs = self._jac
+        got = self._wrench.take_new(end, jacs.__contains__ if jacs else None)
         if got is not None:
             ns, F = got
-            jac = self._jac.get(ns)
+            jac = jacs.get(ns)
             wrench = ProcessWrench(t=ns * 1e-9, F_T_T=F) if jac is None else ProcessWrench(
                 t=ns * 1e-9, F_T_T=F, k_d=float(jac[0]), c_d=float(jac[1]), n_W=jac[2:5])
         out, self.state = plant_step(self.robot, self.params, self.state, command=cmd,

@@ -25,7 +25,7 @@ reports with :meth:`Block.fail`, a latched fault with :meth:`Block.fault`; the r
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from typing import Any, Callable, Generic, TypeVar
 
 from launch_scripts.common.paramspec import param
 
@@ -65,12 +65,14 @@ class Held(Generic[V]):
         stamps.insert(i, ns)
         self._values.insert(i, value)
 
-    def newest_before(self, ns: int) -> tuple[int, V] | None:
-        """``(stamp, value)`` of the newest value stamped strictly before ``ns`` (older ones
-        are forgotten; values with the same stamp stay), or None."""
+    def newest_before(self, ns: int, accept: Callable[[int], bool] | None = None
+                      ) -> tuple[int, V] | None:
+        """``(stamp, value)`` of the newest value stamped strictly before ``ns`` (and whose
+        stamp ``accept`` takes, when given); older ones are forgotten (values with the same
+        stamp stay), or None."""
         stamps = self._ns
         i = len(stamps)
-        while i and stamps[i - 1] >= ns:
+        while i and (stamps[i - 1] >= ns or (accept is not None and not accept(stamps[i - 1]))):
             i -= 1
         if not i:
             return None
@@ -88,9 +90,10 @@ class Held(Generic[V]):
         hit = self.newest_before(ns)
         return None if hit is None else hit[1]
 
-    def take_new(self, ns: int) -> tuple[int, V] | None:
+    def take_new(self, ns: int, accept: Callable[[int], bool] | None = None
+                 ) -> tuple[int, V] | None:
         """:meth:`newest_before` if it is newer than the value taken last, else None."""
-        hit = self.newest_before(ns)
+        hit = self.newest_before(ns, accept)
         if hit is None or hit[0] == self.taken:
             return None
         self.taken = hit[0]

@@ -209,6 +209,7 @@ class BlockNode(CountingNode):
 
     def stats(self) -> dict[str, int]:
         out: dict[str, int] = self.block.stats()
+        out.update(super().stats())
         return out
 
 

@@ -100,9 +100,17 @@ class CountingNode(Node):
                 out[pub.topic_name] = out.get(pub.topic_name, 0) + pub.count
         return out
 
+    callback_errors: dict[str, int]
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self.callback_errors = {}  # topic -> messages a callback raised on (before super:
+        # rclpy creates the TimeSource subscription inside Node.__init__)
+        super().__init__(*args, **kwargs)
+
     def stats(self) -> dict[str, int]:
         """Integer counters of the node for the run summary (subclasses add theirs)."""
-        return {}
+        return {'callback_errors': sum(self.callback_errors.values())} if \
+            self.callback_errors else {}
 
     def reports(self) -> dict[str, list[str]]:
         """``errors`` and ``faults`` the node reported (subclasses fill them)."""
@@ -135,6 +143,12 @@ class CountingNode(Node):
         def counted(msg: Any) -> None:
             try:
                 callback(msg)
+            except Exception as exc:  # no message may crash the node (rclpy's TimeSource
+                # refuses a /clock before the epoch with a ValueError, for one)
+                self.callback_errors[resolved] = self.callback_errors.get(resolved, 0) + 1
+                self.get_logger().warning(f'{resolved}: message refused: '
+                                          f'{type(exc).__name__}: {exc}',
+                                          throttle_duration_sec=1.0)
             finally:
                 tally.on_processed(name, resolved)
 
