@@ -33,10 +33,11 @@ SOURCES := $(shell find fsw_robot_sim fsw_process_model fsw_force_controller lau
              2>/dev/null) \
            setup.py setup.cfg package.xml
 
-.PHONY: all venv install lint test test-only ts-readers run bench urdf clean help
+.PHONY: all venv install lint test test-only test-fast ts-readers run bench urdf clean help
 
 help:
 	@echo 'make test   install (if needed), lint, pytest'
+	@echo 'make test-fast  the same without the slow tests (whole scenarios, colcon, live)'
 	@echo 'make ts-readers  npm ci of the Foxglove TypeScript readers the tests decode bags with'
 	@echo 'make run    install (if needed), run the linear_weld scenario (SCENARIO=name to change)'
 	@echo 'make lint   flake8 (ament settings) + mypy --strict on the pure cores'
@@ -158,6 +159,10 @@ lint: install
 
 test-only:
 	$(PY) -m pytest -q
+
+# Everything but the whole-scenario, colcon, live and subprocess runs (marked slow): < 1 min.
+test-fast: install lint ts-readers
+	$(PY) -m pytest -q -m 'not slow'
 
 test: install lint ts-readers test-only
 

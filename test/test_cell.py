@@ -33,6 +33,8 @@ from launch_scripts.graph.lockstep import LockstepRunner
 from launch_scripts.ros import qos
 from launch_scripts.ros.node import CountingNode
 
+pytestmark = pytest.mark.slow
+
 LOCKSTEP_S = 3.0
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE_BAG = REPO / 'bags' / 'short_weld_reference'

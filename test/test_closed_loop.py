@@ -54,6 +54,8 @@ from launch_scripts.app.run import resolve
 from launch_scripts.common.paramspec import build
 from launch_scripts.graph.direct import DirectGraph
 
+pytestmark = pytest.mark.slow
+
 DT = 0.004                 # exchange period [s]
 LOWPASS_HZ = 5.0           # cut-off of the zero-phase force filter [Hz]
 SS_START = 3.0             # steady-state window starts this long after t_on [s]

@@ -18,6 +18,8 @@ from rclpy.node import Node
 
 from launch_scripts.graph.description import CELL
 
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
 # The entity each cell node creates last in its constructor (the generic adapter makes the

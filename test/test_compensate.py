@@ -20,6 +20,8 @@ from launch_scripts.common.paramspec import load_yaml
 from launch_scripts.graph.direct import DirectGraph
 from launch_scripts.graph.scenario import load_scenario
 
+pytestmark = pytest.mark.slow
+
 SC = load_scenario('short_weld')
 ROBOT, PP, _ = SC.build('robot_plant')
 _, TP, _ = SC.build('trajectory_generator')

@@ -62,6 +62,7 @@ def _messages(bag):
     return out
 
 
+@pytest.mark.slow
 def test_a_node_added_to_the_graph_runs_in_direct_and_lockstep_with_identical_bags(tmp_path):
     config = tmp_path / 'echo.yaml'
     config.write_text('echo:\n  ros__parameters:\n    gain: 2.0  # [1] [est: test]\n')

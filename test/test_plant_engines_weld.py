@@ -5,9 +5,12 @@ the Pinocchio engine against itself with the initial joint angle of A2 one ulp a
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from launch_scripts.app.run import resolve, run_scenario
 from launch_scripts.bags.reader import read_decoded
+
+pytestmark = pytest.mark.slow
 
 TOPICS = ['/fsw/wrench', '/tcp_pose']
 

@@ -89,6 +89,7 @@ def test_lockstep_replay_delivers_every_message_in_order(ros_context, tmp_path):
     runner.shutdown()
 
 
+@pytest.mark.slow
 def test_live_play_paces_by_bag_time_and_rate(tmp_path):
     _write_bag(tmp_path / 'b', n=60, period_ns=20_000_000)  # 1.18 s of bag time
     args = ['-p', f'bag:={tmp_path / "b"}', '-p', 'rate:=2.0', '-p', 'delay:=0.2', '-p',

@@ -120,6 +120,7 @@ def test_truncated_and_corrupt_bags_are_refused_naming_file_and_offset(ros_conte
         check_bag(tmp_path)
 
 
+@pytest.mark.slow
 def test_sigint_leaves_a_readable_bag_with_every_message_received(tmp_path):
     out = tmp_path / 'interrupted'
     env = dict(os.environ)

@@ -37,6 +37,8 @@ from launch_scripts.common import cdr
 from launch_scripts.common.errors import BagError
 from launch_scripts.ros.msgconv import msg_class
 
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 JOINTS = ['a1', 'a2', 'a3', 'a4', 'a5', 'a6']

@@ -81,6 +81,13 @@ def build_schedule(bag: Path, *, topics: Sequence[str] = (), remap: Sequence[str
                    start_offset: float = 0.0, clock_hz: float = 0.0) -> list[Event]:
     """Events of ``bag`` to publish, in bag-time order (see module docstring)."""
     wanted = [t for t in topics if t]
+    if wanted:
+        from launch_scripts.bags.reader import bag_info
+        have = [t.name for t in bag_info(Path(bag)).topics]
+        missing = [t for t in wanted if t not in have]
+        if missing:
+            raise ValueError(f'{bag}: topics {missing} are not in the bag; it holds: '
+                             f'{", ".join(have)}')
     maps = parse_remaps(remap)
     events: list[Event] = []
     for topic, msgtype, t_ns, raw in read_raw(bag, wanted or None):

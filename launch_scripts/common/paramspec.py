@@ -69,8 +69,26 @@ def config_file(relative: str | Path) -> Path:
 
 
 def load_yaml(path: str | Path) -> Any:
-    """Read a YAML file with params-file number rules (``1e6`` and ``3.0e6`` are floats)."""
-    return yaml.load(Path(path).read_text(), Loader=_Loader)
+    """Read a YAML file with params-file number rules (``1e6`` and ``3.0e6`` are floats).
+
+    Raises
+    ------
+    ValueError
+        On a file that is not YAML, naming the file and the line.
+    """
+    p = Path(path)
+    try:
+        return parse_yaml(p.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, 'problem_mark', None)
+        where = f' line {mark.line + 1}, column {mark.column + 1}' if mark is not None else ''
+        problem = getattr(exc, 'problem', None) or str(exc).splitlines()[0]
+        raise ValueError(f'{p}:{where}: not valid YAML ({problem})') from None
+
+
+def parse_yaml(text: str) -> Any:
+    """A YAML value with params-file number rules (``-p k:=7e3`` is the float 7000.0)."""
+    return yaml.load(text, Loader=_Loader)
 
 
 _KIND_FLOAT = 'float'

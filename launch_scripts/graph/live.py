@@ -15,6 +15,7 @@ import time
 from typing import Any
 
 from launch_scripts.bags.catalogue import TOPICS, topics_of
+from launch_scripts.graph.lockstep import ForeignGraphError, refuse_foreign_graph
 from launch_scripts.graph.outcome import RunOutcome
 from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
@@ -88,6 +89,18 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     interrupted = False
     died: list[str] = []
     try:
+        # Another graph in this domain would mix its messages into this run: look first.
+        seen_until = time.monotonic() + 1.0
+        while time.monotonic() < seen_until:
+            ex.spin_once(timeout_sec=0.05)
+        clash = sorted(set(watcher.get_node_names()) & ({'bag_recorder'} | set(graph.names)))
+        if clash:
+            domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
+            raise ForeignGraphError(
+                f'another ROS graph is running in ROS_DOMAIN_ID={domain} (nodes {clash}); stop '
+                f'it or run this one in another domain (e.g. ROS_DOMAIN_ID='
+                f'{1 + int(domain) % 100} fsw-cell run ...)')
+        refuse_foreign_graph(watcher, {o.topic: 0 for o in master.outputs})
         start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}', '-p',
                                                f'topics:={json.dumps(list(topics_of(graph)))}'])
         for spec in others:

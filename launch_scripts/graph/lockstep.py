@@ -128,6 +128,28 @@ class LockstepRunner:
         self.executor.shutdown()
 
 
+class ForeignGraphError(RuntimeError):
+    """Another graph publishes this graph's topics in the same ROS domain."""
+
+
+def refuse_foreign_graph(node: Node, expected: dict[str, int]) -> None:
+    """Refuse to run next to another graph: ``expected`` is topic -> publishers of this run.
+
+    Its messages would reach this run's nodes and recorder. The message names the domain and how
+    to choose another one.
+    """
+    import os
+    domain = int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
+    for topic, n in expected.items():
+        have = node.count_publishers(topic)
+        if have > n:
+            other = 1 + (domain % 100)
+            raise ForeignGraphError(
+                f'another ROS graph is running in ROS_DOMAIN_ID={domain}: {topic} has {have} '
+                f'publishers, this run {n}; stop it or run this one in another domain '
+                f'(e.g. ROS_DOMAIN_ID={other} fsw-cell run ...)')
+
+
 def _node_kwargs(ctx: Any, params: dict[str, Any]) -> dict[str, Any]:
     from rclpy.parameter import Parameter
     overrides = [Parameter('use_sim_time', value=True)]
@@ -172,6 +194,8 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
         nodes.append(recorder)
         runner = LockstepRunner(ctx, nodes, advance=plant.advance, executor=executor)
         runner.wait_for_discovery()
+        refuse_foreign_graph(recorder, {t: len(runner.tally.publishers.get(t, ()))
+                                        for t in catalogue})
         # What was published before the graph was matched reached nobody: not counted.
         baseline = [node.published_counts() for node in nodes[:-1]]
         plant.publish_initial()

@@ -35,6 +35,7 @@ import yaml
 
 from launch_scripts.common.errors import ScenarioError
 from launch_scripts.common.paramspec import config_candidates, load_params_file, load_yaml
+from launch_scripts.common.paramspec import parse_yaml
 from launch_scripts.graph.description import CELL, Graph
 
 _KEYS = {'description', 'program', 'duration', 'seed', 'params_files', 'overrides', 'nodes'}
@@ -140,7 +141,10 @@ def parse_override(item: str, graph: Graph = CELL) -> tuple[str, str, Any]:
     if node not in graph.names:
         raise ScenarioError(f'override {item!r}: unknown node {node!r}; nodes: '
                             f'{", ".join(graph.names)}')
-    value = yaml.safe_load(text) if text else ''
+    try:
+        value = parse_yaml(text) if text else ''
+    except yaml.YAMLError:
+        raise ScenarioError(f'override {item!r}: the value is not valid YAML') from None
     if isinstance(value, list):
         value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value]
     return node, name, value
@@ -166,7 +170,10 @@ def load_scenario(name_or_path: str | Path, graph: Graph = CELL) -> Scenario:
     if not path.exists():
         raise ScenarioError(f'no scenario {str(name_or_path)!r} (looked for {path}); known: '
                             f'{", ".join(scenario_names())}')
-    doc = load_yaml(path) or {}
+    try:
+        doc = load_yaml(path) or {}
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     if not isinstance(doc, Mapping):
         raise ScenarioError(f'{path}: a scenario must be a mapping')
     unknown = sorted(set(doc) - _KEYS)

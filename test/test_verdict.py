@@ -1,0 +1,141 @@
+"""A run that went wrong never looks like a success: the verdict, the exit status, one-line
+errors (each case run through the real ``fsw-cell`` command)."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+
+from launch_scripts.app.verdict import exit_code, LATE_STEP_BUDGET, verdict
+from launch_scripts.graph.scenario import config_dir
+from launch_scripts.ros import qos
+
+pytestmark = pytest.mark.slow
+
+
+def _cli(*args, timeout=240, cwd=None):
+    return subprocess.run([sys.executable, '-m', 'launch_scripts.app.cli', *args],
+                          capture_output=True, text=True, timeout=timeout, cwd=cwd,
+                          env=dict(os.environ))
+
+
+def _summary(out):
+    return json.loads((Path(out) / 'summary.json').read_text())
+
+
+def test_verdict_orders_failed_over_fault_over_interrupted():
+    none = dict(lost={}, node_errors={}, node_faults={})
+    assert verdict(interrupted=False, **none) == ('ok', [])
+    assert verdict(interrupted=True, **none)[0] == 'interrupted'
+    status, why = verdict(interrupted=True, lost={}, node_errors={},
+                          node_faults={'fsw_process': ['plunge through at 7 s']})
+    assert status == 'fault' and why == ['fsw_process: plunge through at 7 s']
+    status, why = verdict(interrupted=False, lost={'/tf': 3, '/clock': -2}, node_errors={},
+                          node_faults={'x': ['f']})
+    assert status == 'failed'
+    assert why[0] == "messages lost: {'/tf': 3}"
+    assert why[1].startswith('foreign messages recorded (another graph in this ROS domain?): ')
+    assert why[1].endswith("{'/clock': 2}") and why[-1] == 'x: f'
+    assert verdict(interrupted=False, late_share=LATE_STEP_BUDGET, **none)[0] == 'ok'
+    status, why = verdict(interrupted=False, late_share=2 * LATE_STEP_BUDGET, **none)
+    assert status == 'failed' and 'late plant steps: 0.20 %' in why[0]
+    assert [exit_code(s) for s in ('ok', 'fault', 'interrupted', 'failed')] == [0, 3, 130, 1]
+    assert exit_code('fault', allow_fault=True) == 0 and exit_code('failed', allow_fault=True)
+
+
+def test_a_program_plunging_one_mm_deeper_latches_a_fault_and_exits_3(tmp_path):
+    program = tmp_path / 'deep.yaml'
+    text = (config_dir() / 'programs' / 'short_weld.yaml').read_text()
+    program.write_text(text.replace('z: 794.1', 'z: 793.1'))
+    out = _cli('run', 'short_weld', '--mode', 'direct', '--out', str(tmp_path / 'run'), '-q',
+               '--no-report', '-p', f'trajectory_generator.program:={program}')
+    assert out.returncode == 3, out.stderr
+    s = _summary(tmp_path / 'run')
+    assert s['status'] == 'fault'
+    assert any(r.startswith('fsw_process: process fault at') and 'plunge through' in r
+               for r in s['reasons'])
+    assert out.stderr.strip().splitlines()[-1].startswith('status: fault — ')
+    again = _cli('run', 'short_weld', '--mode', 'direct', '--out', str(tmp_path / 'run2'),
+                 '-q', '--no-report', '--duration', '8', '--allow-fault', '-p',
+                 f'trajectory_generator.program:={program}')
+    assert again.returncode == 0 and _summary(tmp_path / 'run2')['status'] == 'fault'
+
+
+def test_an_unreachable_program_fails_the_lockstep_run_naming_the_segment(tmp_path):
+    program = tmp_path / 'far.yaml'
+    text = (config_dir() / 'programs' / 'short_weld.yaml').read_text()
+    program.write_text(text.replace('x: 1800, y: -90, z: 794.1', 'x: 4800, y: -90, z: 794.1'))
+    out = _cli('run', 'short_weld', '--out', str(tmp_path / 'run'), '-q', '--no-report',
+               '-p', f'trajectory_generator.program:={program}')
+    assert out.returncode == 1, out.stderr
+    s = _summary(tmp_path / 'run')
+    assert s['status'] == 'failed'
+    assert s['reasons'][0].startswith(f'trajectory_generator: program {program} refused: ')
+    assert 'weld' in s['reasons'][0]
+    assert s['sim_time'] < 1.0  # the run stopped at once
+    assert out.stderr.strip().splitlines()[-1].startswith('status: failed — ')
+
+
+def test_a_plant_state_gone_nan_fails_the_run(tmp_path):
+    # A rotor inertia 1e-7 of the real one: the motor side is far too stiff for the 1 ms step.
+    tiny = '[' + ', '.join(['1.0e-7'] * 6) + ']'
+    out = _cli('run', 'short_weld', '--mode', 'direct', '--duration', '2', '--out',
+               str(tmp_path / 'run'), '-q', '--no-report', '-p',
+               f'robot_plant.rotor_inertia:={tiny}')
+    assert out.returncode == 1, out.stderr
+    s = _summary(tmp_path / 'run')
+    assert s['status'] == 'failed' and 'robot_plant: plant state is not finite at' in \
+        s['reasons'][0]
+    assert s['sim_time'] < 0.1
+
+
+def test_a_second_graph_in_the_domain_is_refused_naming_the_domain(tmp_path):
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node('other_graph_clock', context=ctx)
+    from rosgraph_msgs.msg import Clock
+    node.create_publisher(Clock, '/clock', qos.CLOCK)
+    try:
+        out = _cli('run', 'short_weld', '--duration', '1', '--out', str(tmp_path / 'run'), '-q',
+                   '--no-report')
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert out.returncode == 2
+    line = out.stderr.strip().splitlines()[-1]
+    domain = os.environ['ROS_DOMAIN_ID']
+    assert line.startswith(f'fsw-cell run: error: another ROS graph is running in ROS_DOMAIN_ID='
+                           f'{domain}: /clock has 2 publishers, this run 1'), line
+    assert 'Traceback' not in out.stderr
+
+
+@pytest.mark.parametrize('args,text', [
+    (['run', 'no_such_scenario'], "fsw-cell run: error: no scenario 'no_such_scenario'"),
+    (['run', 'short_weld', '-p', 'force_controller.force_limit:=7e3', '--mode', 'direct',
+      '--duration', '0.1', '--no-report', '-q'], 'force_limit = 7000.0 must exceed'),
+    (['run', 'short_weld', '-p', 'robot_plant.ft_seed:=5.5', '--mode', 'direct', '-q'],
+     'ft_seed'),
+])
+def test_user_errors_are_one_line_naming_key_and_value(tmp_path, args, text):
+    out = _cli(*args, '--out', str(tmp_path / 'x'), cwd=tmp_path) if args[0] == 'run' and \
+        len(args) > 2 else _cli(*args, cwd=tmp_path)
+    assert out.returncode == 2, out.stdout + out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and text in lines[0], out.stderr
+
+
+def test_a_corrupt_scenario_file_is_named_with_its_line(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('description: x\nprogram: [short_weld.yaml\nduration: 1\n')
+    out = _cli('run', str(bad), cwd=tmp_path)
+    assert out.returncode == 2
+    line = out.stderr.strip().splitlines()
+    assert len(line) == 1 and str(bad) in line[0] and 'line' in line[0] and 'YAML' in line[0]
