@@ -107,7 +107,7 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
     summary.update(status=status, reasons=reasons)
     png = None
     js = folder / 'summary.json'
-    if report:
+    if report and not (mode == 'live' and not o.recorded):
         from launch_scripts.app.report import write_report
         figures, png, _ = write_report(folder / 'bag', out_dir=folder, summary=summary,
                                        real_time_factor=sim / wall if wall > 0 else None)

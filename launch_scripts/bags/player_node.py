@@ -25,7 +25,7 @@ from rclpy.signals import SignalHandlerOptions
 from launch_scripts.bags.catalogue import TOPICS
 from launch_scripts.bags.player import build_schedule, groups, parse_remaps, PlayerParams
 from launch_scripts.ros import qos
-from launch_scripts.ros.env import apply_defaults, StopFlag
+from launch_scripts.ros.env import apply_defaults, die_with_parent, StopFlag
 from launch_scripts.ros.msgconv import msg_class
 from launch_scripts.ros.node import CountingNode
 from launch_scripts.ros.params import declare_params
@@ -115,6 +115,7 @@ class BagPlayerNode(CountingNode):
 
 def main(args=None):
     apply_defaults()
+    die_with_parent()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:

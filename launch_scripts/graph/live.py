@@ -156,6 +156,9 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
         # The plant stops by itself at the duration; let the last messages settle so that
         # every node is idle when it is interrupted.
         time.sleep(1.0)
+        died += [f'{n} exited at {sim[0]:.3f} s (status {p.returncode}): '
+                 f'{_last_line(logs / (n + ".log"))}' for n, p in procs.items()
+                 if p.poll() is not None and not any(d.startswith(n + ' ') for d in died)]
     finally:
         # Producers first, the recorder last, so it receives everything they published.
         order = [master.name] + [spec.name for spec in reversed(others)] + ['bag_recorder']
@@ -174,7 +177,12 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
         published, stats, errors, faults = _read_counts(counts_dir)
         shutil.rmtree(counts_dir, ignore_errors=True)
     from launch_scripts.bags.reader import bag_info
-    recorded = {t.name: t.count for t in bag_info(folder / 'bag').topics}
+    from launch_scripts.common.errors import BagError
+    try:
+        recorded = {t.name: t.count for t in bag_info(folder / 'bag').topics}
+    except BagError as exc:  # the recorder died without finishing its bag
+        recorded = {}
+        died.append(f'the bag cannot be read: {exc}')
     return RunOutcome(published, recorded, interrupted, sim[0], stats, errors, faults, died)
 
 

@@ -1,0 +1,147 @@
+"""Live runs that go wrong: a recorder killed with SIGKILL, a killed ``fsw-cell``, a loaded
+machine. Every case runs the real executables, one process per node."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+from launch_scripts.app.run import run_scenario
+from launch_scripts.bags.reader import bag_info, read_decoded
+from launch_scripts.bags.reindex import reindex
+
+pytestmark = pytest.mark.slow
+
+
+def _processes_with(text):
+    """PIDs of the processes whose command line contains ``text``."""
+    out = subprocess.run(['pgrep', '-f', text], capture_output=True, text=True)
+    return [int(p) for p in out.stdout.split()]
+
+
+def _start(args, out):
+    return subprocess.Popen([sys.executable, '-m', 'launch_scripts.app.cli', 'run', *args,
+                             '--out', str(out), '-q'], env=dict(os.environ),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(pred, timeout, what):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return
+        time.sleep(0.02)  # polling other processes' files; not a synchronisation
+    raise AssertionError(f'{what} within {timeout} s')
+
+
+def test_a_sigkilled_recorder_leaves_a_bag_that_reindex_recovers(tmp_path):
+    # The plant stops by itself at 6 s; the recorder is killed as soon as it has the last
+    # /clock, before the bag is closed, so the counts of every publisher are the exact number
+    # of messages published before the kill.
+    out = tmp_path / 'run'
+    proc = _start(['short_weld', '--mode', 'live', '--duration', '6', '--no-report'], out)
+    meta = out / 'bag' / 'metadata.yaml'
+    _wait_for(meta.exists, 120, 'the recorder never opened its bag')
+    rec = []
+    _wait_for(lambda: rec.extend(_processes_with(f'output:={out / "bag"}')) or rec, 30,
+              'no recorder process')
+
+    _wait_for(lambda: _sim_end(out) >= 5.99, 120, 'the run never reached 6 s')
+    os.kill(rec[0], signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 1, stderr
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['status'] == 'failed'
+    assert any('bag_recorder' in r or 'reindex' in r for r in summary['reasons']), summary
+    published = summary['messages_published']
+    with pytest.raises(ValueError, match='fsw-cell reindex'):
+        bag_info(out / 'bag')
+    result = reindex(out / 'bag')
+    recovered = sum(t.count for t in bag_info(out / 'bag').topics)
+    print(f'\nrecorder SIGKILLed at 6 s: {recovered} of {published} messages recovered '
+          f'({100 * recovered / published:.2f} %); {result}')
+    assert recovered >= 0.99 * published
+    msgs = read_decoded(out / 'bag', ['/clock'])
+    assert len(msgs['/clock']) > 1000
+
+
+def _sim_end(out):
+    """End [s] of the recorded messages by the bag's metadata.yaml (kept current by the
+    recorder at every chunk it flushes)."""
+    try:
+        info = yaml.safe_load((out / 'bag' / 'metadata.yaml').read_text())
+        info = info['rosbag2_bagfile_information']
+        if not info['message_count']:
+            return 0.0
+        return (info['starting_time']['nanoseconds_since_epoch']
+                + info['duration']['nanoseconds']) * 1e-9
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return 0.0
+
+
+def test_no_node_process_outlives_a_sigkilled_fsw_cell(tmp_path):
+    out = tmp_path / 'run'
+    proc = _start(['short_weld', '--mode', 'live', '--no-report'], out)
+    meta = out / 'bag' / 'metadata.yaml'
+    _wait_for(meta.exists, 120, 'the run never started')
+    _wait_for(lambda: len(_processes_with(str(out / 'parameters.yaml'))) >= 4, 60,
+              'the node processes never started')
+    time.sleep(2.0)  # the graph runs
+    nodes = _processes_with(str(out / 'parameters.yaml'))
+    proc.kill()
+    proc.wait(timeout=10)
+    deadline = time.monotonic() + 5.0
+    alive = nodes
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.1)
+        alive = [p for p in nodes if _alive(p)]
+    assert not alive, f'{len(alive)} node processes outlived fsw-cell by 5 s'
+
+
+def _alive(pid):
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().split()[2] != 'Z'
+    except OSError:
+        return False
+
+
+def _burn(seconds):
+    return subprocess.Popen([sys.executable, '-c', 'import time\nend = time.time() + '
+                             f'{seconds}\nwhile time.time() < end: pass'])
+
+
+def test_a_loaded_machine_gives_a_stable_live_run_or_says_it_failed(tmp_path):
+    direct = run_scenario('short_weld', mode='direct', out=tmp_path / 'direct',
+                          progress=False)
+
+    burners = [_burn(60.0), _burn(60.0)]
+    try:
+        live = run_scenario('short_weld', mode='live', out=tmp_path / 'live', progress=False)
+    finally:
+        for b in burners:
+            b.kill()
+    s = live.summary
+    late = s.get('late_plant_steps')
+    print(f"\nlive under two CPU burners: status {s['status']}, {late} late plant steps "
+          f"({100 * s.get('late_plant_step_share', 0):.3f} %), reasons {s['reasons']}")
+    assert s['status'] in ('ok', 'failed')
+    if s['status'] == 'failed':
+        assert s['reasons'], 'a failed run names why'
+        return
+    # Stable: the axial force stays in the envelope of the direct run.
+
+    def peak(bag):
+        w = read_decoded(bag, ['/fsw/wrench'])['/fsw/wrench']
+        return float(np.max([-m.wrench.force.z for _, m in w]))
+    assert peak(live.bag) <= 1.05 * peak(direct.bag) + 200.0
+    assert Path(live.bag).exists()
