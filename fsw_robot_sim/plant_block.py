@@ -42,8 +42,12 @@ _K_MAX = 1.0e12  # [N/m, N*s/m] bound of a contact stiffness or damping (a steel
 
 
 def _finite(value: Any, n: int) -> bool:
-    arr = np.asarray(value)
-    return arr.shape == (n,) and math.isfinite(float(arr.sum()))
+    # sum() is finite iff every element is (inf - inf gives nan)
+    return len(value) == n and math.isfinite(sum(value.tolist()))
+
+
+def _within(values: list[float], lo: list[float], hi: list[float]) -> bool:
+    return all(a <= x <= b for x, a, b in zip(values, lo, hi))
 
 
 class PlantBlock(Block):
@@ -68,6 +72,10 @@ class PlantBlock(Block):
         # The TF tree of the robot's own frames (the workpiece pose is the process's).
         self._tree = tf_tree(robot, np.eye(4))
         self._tf = cdr.TfMessage(DYNAMIC_FRAMES)
+        self._q_lo = [x - _Q_SLACK for x in robot.q_min]
+        self._q_hi = [x + _Q_SLACK for x in robot.q_max]
+        self._v_hi = [_V_SLACK * x for x in robot.v_max]
+        self._v_lo = [-x for x in self._v_hi]
         n = int(round(node_params.tf_period / params.exchange_period))
         self._tf_every = max(n, 1) * self.exchange_ns if node_params.tf_period > 0 else 0
 
@@ -78,9 +86,8 @@ class PlantBlock(Block):
                 self.drop('nan', f'/joint_command: position {np.asarray(q).tolist()} velocity '
                           f'{np.asarray(v).tolist()} must be 6 finite values')
                 return []
-            lo, hi = np.array(self.robot.q_min), np.array(self.robot.q_max)
-            if np.any(q < lo - _Q_SLACK) or np.any(q > hi + _Q_SLACK) or (
-                    len(v) and np.any(np.abs(v) > _V_SLACK * np.array(self.robot.v_max))):
+            if not _within(q.tolist(), self._q_lo, self._q_hi) or (
+                    len(v) and not _within(v.tolist(), self._v_lo, self._v_hi)):
                 self.drop('range', f'/joint_command: position {np.asarray(q).tolist()} or '
                           f'velocity {np.asarray(v).tolist()} far beyond the joint limits (more '
                           f'than {_Q_SLACK} rad, {_V_SLACK}x v_max)')
@@ -90,7 +97,8 @@ class PlantBlock(Block):
             if not _finite(value, 6):
                 self.drop('nan', f'/fsw/wrench: {np.asarray(value).tolist()} is not finite')
                 return []
-            f, m = math.hypot(*value[:3]), math.hypot(*value[3:])
+            w = value.tolist()
+            f, m = math.hypot(w[0], w[1], w[2]), math.hypot(w[3], w[4], w[5])
             if f > self.params.input_force_max or m > self.params.input_torque_max:
                 self.drop('range', f'/fsw/wrench: |force| {f:.4g} N, |torque| {m:.4g} N*m beyond '
                           f'input_force_max {self.params.input_force_max:g} N / '
@@ -102,14 +110,14 @@ class PlantBlock(Block):
                 self.drop('nan', f'/fsw/contact_jacobian: {np.asarray(value).tolist()} must be '
                           '6 finite values')
                 return []
-            n = math.hypot(*value[2:5])
-            if not (0.0 <= value[0] <= _K_MAX and 0.0 <= value[1] <= _K_MAX
-                    and abs(n - 1.0) < 1e-3):
-                self.drop('range', f'/fsw/contact_jacobian: k_d {value[0]:.4g} N/m and c_d '
-                          f'{value[1]:.4g} N*s/m must lie in [0, {_K_MAX:g}], |n| = {n:.6g} '
+            d = value.tolist()
+            n = math.hypot(d[2], d[3], d[4])
+            if not (0.0 <= d[0] <= _K_MAX and 0.0 <= d[1] <= _K_MAX and abs(n - 1.0) < 1e-3):
+                self.drop('range', f'/fsw/contact_jacobian: k_d {d[0]:.4g} N/m and c_d '
+                          f'{d[1]:.4g} N*s/m must lie in [0, {_K_MAX:g}], |n| = {n:.6g} '
                           'must be 1')
                 return []
-            self._jac[int(value[5])] = value[:5]
+            self._jac[int(d[5])] = value[:5]
             for k in sorted(self._jac)[:-_JAC_KEPT]:
                 del self._jac[k]
         return []

@@ -20,7 +20,7 @@ what a receiving node's clock reads in lockstep.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
 from launch_scripts.bags.catalogue import topics_of
 from launch_scripts.bags.writer import BagWriter, ChunkPolicy
@@ -30,8 +30,9 @@ from launch_scripts.graph.outcome import block_reports, RunOutcome
 from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
 
-#: A message in flight: ``(topic, stamp_ns, value)``.
-Message = tuple[str, int, Any]
+
+def _no_write(topic: str, ns: int, raw: bytes) -> None:
+    """The writer of a run without a bag (never called: nothing is recorded)."""
 
 
 class DirectGraph:
@@ -57,17 +58,21 @@ class DirectGraph:
         self.order = list(graph.names)
         self.master: Any = self.blocks[graph.time_master.name]
         # (node, output port) -> topic; topic -> [(node, input port)].
-        self._topic = {(spec.name, o.port): o.topic for spec in graph.nodes
-                       for o in spec.outputs}
-        self._routes: dict[str, list[tuple[str, str]]] = {}
-        for spec in graph.nodes:
-            for i in spec.inputs:
-                self._routes.setdefault(i.topic, []).append((spec.name, i.port))
         recorded = set(writer.counts) if writer is not None else set()
         catalogue = graph.catalogue
-        self._encode: dict[str, Callable[[int, Any], bytes]] = {
-            t: codec(catalogue[t]).encode for t in recorded if t in catalogue}
-        self._write = writer.write if writer is not None else None
+        index = {name: k for k, name in enumerate(self.order)}
+        consumers: dict[str, list[tuple[int, str]]] = {}
+        for spec in graph.nodes:
+            for i in spec.inputs:
+                consumers.setdefault(i.topic, []).append((index[spec.name], i.port))
+        # (node, output port) -> (topic, encoder if recorded, [(consumer index, input port)]):
+        # the routing worked out once.
+        self._plan: dict[tuple[str, str], tuple[str, Any, list[tuple[int, str]]]] = {}
+        for spec in graph.nodes:
+            for o in spec.outputs:
+                enc = codec(catalogue[o.topic]).encode if o.topic in recorded else None
+                self._plan[spec.name, o.port] = (o.topic, enc, consumers.get(o.topic, []))
+        self._write = writer.write if writer is not None else _no_write
         self.notes: list[tuple[str, str, str]] = []   # (node, level, text)
 
     def block(self, name: str) -> Any:
@@ -84,44 +89,55 @@ class DirectGraph:
         """Sim time [ns] (the time master's)."""
         return int(self.master.t_ns)
 
-    def _emit(self, node: str, outs: list[Out], into: list[Message]) -> None:
-        topic_of, encode, write = self._topic, self._encode, self._write
+    def _emit(self, node: str, outs: list[Out], inbox: list[list[Any]]) -> bool:
+        """Write ``node``'s outputs to the bag and into the consumers' inboxes; whether any
+        consumer got one."""
+        plan, write = self._plan, self._write
+        routed = False
         for port, ns, value in outs:
-            topic = topic_of.get((node, port))
-            if topic is None:  # an optional output this run does not publish
+            entry = plan.get((node, port))
+            if entry is None:  # an optional output this run does not publish
                 continue
-            enc = encode.get(topic)
-            if enc is not None and write is not None:
+            topic, enc, targets = entry
+            if enc is not None:
                 write(topic, ns, enc(ns, value))
-            into.append((topic, ns, value))
+            for k, in_port in targets:
+                inbox[k].append((in_port, ns, value))
+                routed = True
+        return routed
 
-    def _deliver(self, pending: list[Message]) -> None:
-        routes, blocks = self._routes, self.blocks
-        while pending:
-            inbox: dict[str, list[tuple[str, int, Any]]] = {}
-            for topic, ns, value in pending:
-                for node, port in routes.get(topic, ()):
-                    inbox.setdefault(node, []).append((port, ns, value))
-            pending = []
-            for node in self.order:
-                for port, ns, value in inbox.get(node, ()):
-                    blk = blocks[node]
-                    outs = blk.on_input(port, ns, value)
-                    if outs:
-                        self._emit(node, outs, pending)
-                    if blk.notes:
-                        self.notes.extend((node, lvl, txt) for lvl, txt in blk.notes)
-                        blk.notes.clear()
+    def _deliver(self, inbox: list[list[Any]]) -> None:
+        """Rounds of delivery (module docstring) until nothing is published."""
+        order, blocks = self.order, self.blocks
+        n = len(order)
+        more = True
+        while more:
+            more = False
+            nxt: list[list[Any]] = [[] for _ in range(n)]
+            for k in range(n):
+                if not inbox[k]:
+                    continue
+                node = order[k]
+                blk = blocks[node]
+                on_input = blk.on_input
+                for port, ns, value in inbox[k]:
+                    outs = on_input(port, ns, value)
+                    if outs and self._emit(node, outs, nxt):
+                        more = True
+                if blk.notes:
+                    self.notes.extend((node, lvl, txt) for lvl, txt in blk.notes)
+                    blk.notes.clear()
+            inbox = nxt
 
     def start(self) -> None:
         """The t = 0 exchange: the time master's initial outputs, everyone's first answer."""
-        first: list[Message] = []
+        first: list[list[Any]] = [[] for _ in self.order]
         self._emit(self.graph.time_master.name, self.master.start(), first)
         self._deliver(first)
 
     def step(self) -> Any:
         """One exchange period; returns the time master's outputs (``PlantOutputs``)."""
-        first: list[Message] = []
+        first: list[list[Any]] = [[] for _ in self.order]
         self._emit(self.graph.time_master.name, self.master.advance(), first)
         self._deliver(first)
         return self.master.last

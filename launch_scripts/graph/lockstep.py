@@ -11,7 +11,7 @@ that returns removes one. One lockstep step is
    including those published by callbacks in reaction, has been processed by every in-graph
    subscriber.
 
-No sleeps: the step ends on explicit counts (DESIGN.md §4). A message lost to a too-shallow
+No sleeps: the step ends on explicit counts (docs/architecture.md §4). A message lost to a too-shallow
 QoS history shows up as a step that never completes; :meth:`LockstepRunner.step` then raises
 with the per-topic counts instead of hanging.
 
@@ -150,9 +150,10 @@ def refuse_foreign_graph(node: Node, expected: dict[str, int]) -> None:
                 f'(e.g. ROS_DOMAIN_ID={other} fsw-cell run ...)')
 
 
-def _node_kwargs(ctx: Any, params: dict[str, Any]) -> dict[str, Any]:
+def _node_kwargs(ctx: Any, params: dict[str, Any], *, sim_time: bool = True
+                 ) -> dict[str, Any]:
     from rclpy.parameter import Parameter
-    overrides = [Parameter('use_sim_time', value=True)]
+    overrides = [Parameter('use_sim_time', value=sim_time)]
     overrides += [Parameter(k, value=list(v) if isinstance(v, tuple) else v)
                   for k, v in params.items()]
     return {'context': ctx, 'parameter_overrides': overrides}
@@ -161,50 +162,70 @@ def _node_kwargs(ctx: Any, params: dict[str, Any]) -> dict[str, Any]:
 def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
                  executor: str = 'events', topics: Sequence[str] | None = None
                  ) -> RunOutcome:
-    """All nodes in one process (see module docstring): published and recorded counts, whether
-    Ctrl-C stopped it, the sim time reached, the nodes' counters, errors and faults. The run
-    stops at the first error a block reports (a refused program, a state gone NaN)."""
+    """All nodes in one process, one executor: published and recorded counts, whether Ctrl-C
+    stopped it, the sim time reached, the nodes' counters, errors and faults. The run stops at
+    the first error a block reports (a refused program, a state gone NaN).
+
+    Only what the loop needs goes over DDS: the outputs some node of the graph subscribes.
+    Every output's bytes — exactly what a node publishes — go to the bag in-process (the
+    nodes' ``tap``), and no node keeps a ROS clock (``use_sim_time`` is off; a message without
+    a stamp is stamped with the time master's sim time, which is what a sim-time clock would
+    read in the step that published it). ``ros2 bag record`` semantics are the live mode's.
+    """
     import rclpy
     from rclpy.context import Context
-
     from rclpy.signals import SignalHandlerOptions
 
     from launch_scripts.bags.catalogue import topics_of
-    from launch_scripts.bags.recorder_node import BagRecorderNode
+    from launch_scripts.bags.writer import BagWriter, ChunkPolicy
     from launch_scripts.ros.block_node import node_class
 
     ctx = Context()
-    # Ctrl-C must reach the step loop as KeyboardInterrupt (rclpy's own handler would shut the
-    # context down under the recorder's feet).
+    # Ctrl-C must reach the step loop (rclpy's own handler would shut the context down).
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
     nodes: list[Any] = []
     interrupted = False
     sim = 0.0
+    graph = sc.graph
+    catalogue = topics_of(graph)
+    recorded_topics = list(topics or catalogue)
+    # Closed by size and message time only: the same file every run.
+    writer = BagWriter(folder / 'bag', {t: catalogue[t] for t in recorded_topics},
+                       chunking=ChunkPolicy(period=0.0))
+    published: dict[str, int] = {}
+    wanted = set(recorded_topics)
+    write = writer.write
+
+    def tap(topic: str, ns: int, raw: bytes) -> None:
+        published[topic] = published.get(topic, 0) + 1
+        if topic in wanted:
+            write(topic, ns, raw)
+
+    consumed = {i.topic for n in graph.nodes for i in n.inputs}
+    master: list[Any] = []
     try:
-        # The time master publishes t = 0 once the graph is matched, so every node starts from
-        # the same t = 0 inputs.
-        graph = sc.graph
-        for spec in graph.nodes:
-            nodes.append(node_class(spec)(spec, graph=graph,
-                                          **_node_kwargs(ctx, sc.params[spec.name])))
-        plant = nodes[graph.names.index(graph.time_master.name)]
-        catalogue = topics_of(graph)
-        recorder = BagRecorderNode(output=folder / 'bag', graph=graph, **_node_kwargs(
-            ctx, {'topics': list(topics)} if topics else {}))
-        nodes.append(recorder)
+        # The time master first: the others' sim clock is its time.
+        order = [graph.time_master] + [n for n in graph.nodes if not n.time_master]
+        for spec in order:
+            params = dict(sc.params[spec.name])
+            nodes.append(node_class(spec)(
+                spec, graph=graph, tap=tap, dds_topics=consumed,
+                sim_clock=(lambda: master[0].block.t_ns) if master else None,
+                **_node_kwargs(ctx, params, sim_time=False)))
+            if not master:
+                master.append(nodes[0])
+        plant = master[0]
         runner = LockstepRunner(ctx, nodes, advance=plant.advance, executor=executor)
         runner.wait_for_discovery()
-        refuse_foreign_graph(recorder, {t: len(runner.tally.publishers.get(t, ()))
-                                        for t in catalogue})
-        # What was published before the graph was matched reached nobody: not counted.
-        baseline = [node.published_counts() for node in nodes[:-1]]
+        refuse_foreign_graph(plant, {t: len(runner.tally.publishers.get(t, ()))
+                                     for t in catalogue})
         plant.publish_initial()
         runner.spin_until_quiescent()
         period = plant.block.params.exchange_period
         steps = int(round(sc.duration / period))
         bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} lockstep')
         with StopFlag() as stop:
-            blocks = [node.block for node in nodes[:-1]]
+            blocks = [node.block for node in nodes]
             for k in range(steps):
                 if stop.stopped:
                     interrupted = True
@@ -215,18 +236,15 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
                 sim = (k + 1) * period
                 bar.update(sim)
         bar.close(sim)
-        recorded = recorder.close()
-        published: dict[str, int] = {}
-        for node, base in zip(nodes[:-1], baseline):
-            for topic, n in node.published_counts().items():
-                if topic in (topics or catalogue):
-                    published[topic] = published.get(topic, 0) + n - base.get(topic, 0)
         runner.shutdown()
-        stats, errors, faults = block_reports((n.get_name(), n.block) for n in nodes[:-1])
-        for node in nodes[:-1]:
+        stats, errors, faults = block_reports((n.get_name(), n.block) for n in nodes)
+        for node in nodes:
             stats[node.get_name()] = node.stats()
-        return RunOutcome(published, recorded, interrupted, sim, stats, errors, faults)
     finally:
+        writer.close()
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=ctx)
+    recorded = dict(writer.counts)
+    published = {t: n for t, n in published.items() if t in wanted}
+    return RunOutcome(published, recorded, interrupted, sim, stats, errors, faults)

@@ -51,6 +51,14 @@ class BlockNode(CountingNode):
         The node; default ``graph.node(node_name)``.
     graph : Graph
         Where the topics are described (default the cell).
+    tap : callable, optional
+        ``tap(topic, stamp_ns, cdr)`` gets every output's bytes (the lockstep runner's
+        in-process recorder).
+    dds_topics : set of str, optional
+        The outputs published over DDS (default all); the others go to ``tap`` only.
+    sim_clock : callable, optional
+        Sim time [ns] that stamps a type without a stamp at receipt (default: the node's ROS
+        clock, ``use_sim_time``); the lockstep runner passes the time master's.
     **node_kwargs
         Passed to ``rclpy.node.Node`` (``context``, ``parameter_overrides``, ...).
     """
@@ -58,7 +66,9 @@ class BlockNode(CountingNode):
     node_name: ClassVar[str] = ''
 
     def __init__(self, spec: NodeSpec | None = None, *, graph: Graph = CELL,
-                 **node_kwargs: Any) -> None:
+                 tap: Callable[[str, int, bytes], None] | None = None,
+                 dds_topics: set[str] | None = None,
+                 sim_clock: Callable[[], int] | None = None, **node_kwargs: Any) -> None:
         spec = spec or graph.node(self.node_name)
         super().__init__(spec.name, **node_kwargs)
         self.spec = spec
@@ -68,12 +78,17 @@ class BlockNode(CountingNode):
         self._t_trigger: int | None = None   # newest trigger stamp taken: the node's own time
         self._jump: list[int] = []            # triggers in a row out of the horizon
         catalogue = graph.catalogue
-        self._pub: dict[str, tuple[Any, Callable[[int, Any], bytes]]] = {}
+        self._tap = tap
+        self._sim_clock = sim_clock
+        # port -> (publisher or None, encode, topic)
+        self._pub: dict[str, tuple[Any, Callable[[int, Any], bytes], str]] = {}
         self._optional: set[str] = set()
         for out in spec.outputs:
             t = catalogue[out.topic]
-            pub = self.create_publisher(msg_class(t.msgtype), out.topic, _QOS[t.qos])
-            self._pub[out.port] = (pub, codec(t).encode)
+            pub = None
+            if dds_topics is None or out.topic in dds_topics:
+                pub = self.create_publisher(msg_class(t.msgtype), out.topic, _QOS[t.qos])
+            self._pub[out.port] = (pub, codec(t).encode, out.topic)
             if out.optional:
                 self._optional.add(out.port)
         for inp in spec.inputs:
@@ -98,7 +113,7 @@ class BlockNode(CountingNode):
                 self._log_notes()
                 return
             if at_receipt:  # a type without a stamp: the node's sim time stamps it
-                ns = self.get_clock().now().nanoseconds
+                ns = self.sim_time_ns()
             else:
                 why = self._screen(ns, trigger)
                 if why is not None:
@@ -116,11 +131,17 @@ class BlockNode(CountingNode):
             self.publish_outputs(outs)
         return on_message
 
+    def sim_time_ns(self) -> int:
+        """Sim time [ns]: ``sim_clock`` when given, else the node's ROS clock."""
+        if self._sim_clock is not None:
+            return int(self._sim_clock())
+        return int(self.get_clock().now().nanoseconds)
+
     def own_time_ns(self) -> int:
         """The node's own time [ns]: its newest trigger stamp, else its sim clock."""
         if self._t_trigger is not None:
             return self._t_trigger
-        return int(self.get_clock().now().nanoseconds)
+        return self.sim_time_ns()
 
     def _screen(self, ns: int, trigger: bool) -> str | None:
         """Why a stamp is refused (``future``, ``past``), or None.
@@ -134,7 +155,7 @@ class BlockNode(CountingNode):
         h = self.horizon_ns
         last = self._t_trigger
         if last is None:
-            ref = int(self.get_clock().now().nanoseconds)
+            ref = self.sim_time_ns()
             out = ref and (ns > ref + h or ns < ref - h)
         else:
             ref = last
@@ -173,14 +194,21 @@ class BlockNode(CountingNode):
 
     def publish_outputs(self, outs: list[tuple[str, int, Any]]) -> None:
         """Publish the block's outputs (CDR bytes) and log its notes."""
-        pubs, optional = self._pub, self._optional
+        pubs, optional, tap = self._pub, self._optional, self._tap
         for port, ns, value in outs:
             entry = pubs.get(port)
             if entry is None:  # an optional output this run does not publish: dropped
                 continue
-            if port in optional and not entry[0].get_subscription_count():
+            pub, encode, topic = entry
+            if tap is not None:
+                raw = encode(ns, value)
+                tap(topic, ns, raw)
+                if pub is not None:
+                    pub.publish(raw)
+                continue
+            if port in optional and not pub.get_subscription_count():
                 continue  # an optional output nobody subscribes (its node does not run)
-            entry[0].publish(entry[1](ns, value))
+            pub.publish(encode(ns, value))
         if self.block.notes:
             self._log_notes()
 
@@ -262,7 +290,8 @@ class TimeMasterNode(BlockNode):
     def _on_timer(self) -> None:
         npar = self.block.node_params
         if not self._started:
-            counts = [p.get_subscription_count() for p, _ in self._pub.values()]
+            counts = [p.get_subscription_count() for p, _, _ in self._pub.values()
+                      if p is not None]
             if min(counts) < npar.wait_for_subscribers or sum(counts) < npar.wait_for_matches:
                 self._matched_at = None
                 return
