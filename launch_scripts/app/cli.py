@@ -13,6 +13,8 @@
     fsw-cell design [--period 0.004|0.012] [--params-file F] [--out-dir DIR]
     fsw-cell simplify [--domain workspace|identification|linear_weld|circular_weld] [--kt X]
                       [--kp Y] [--out DIR]
+    fsw-cell sweep SPEC.yaml [--scheduler tcp://HOST:8786] [--workers N] [--out DIR]
+                             [--mode direct|lockstep] [--keep-bags] [--dashboard] [-q]
 
 Errors the user can fix (a bad bag, an unknown scenario, a bad parameter) print one line naming
 what was wrong and exit with status 2.
@@ -94,6 +96,50 @@ def _cmd_simplify(args: argparse.Namespace) -> int:
     return int(simplify.simplify_main(args.rest) or 0)
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from datetime import datetime, timezone
+
+    import yaml
+
+    from launch_scripts.app import sweep
+    spec = sweep.load_spec(args.spec)
+    tasks = sweep.expand(spec, mode=args.mode)
+    if args.out:
+        out = Path(args.out)
+    else:
+        stamp = datetime.now(timezone.utc).strftime('%Y%m%dT%H%M%SZ')
+        out = Path('sweeps') / f'{stamp}_{spec.name}'
+    if (out / 'results.csv').exists():
+        raise ValueError(f'{out / "results.csv"} exists already; choose another --out')
+    from launch_scripts.app.sweep_dask import run_sweep, start_client
+    client, cluster = start_client(scheduler=args.scheduler, workers=args.workers,
+                                   dashboard=args.dashboard)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if args.keep_bags:
+            tasks = sweep.with_keep_dirs(tasks, out)
+        (out / 'spec.yaml').write_text(yaml.safe_dump(sweep.resolved_doc(spec, tasks),
+                                                      sort_keys=False, width=100,
+                                                      default_flow_style=None))
+        if args.dashboard and client.dashboard_link:
+            print(f'dashboard: {client.dashboard_link}', file=sys.stderr)
+        outcome = run_sweep(spec, tasks, client=client, out=out, progress=not args.quiet)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    summary = sweep.sweep_summary(spec, outcome.rows, total=len(tasks),
+                                  interrupted=outcome.interrupted)
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    if outcome.rows:
+        sweep.plot_sweep(spec, outcome.rows, out / 'sweep.png')
+    print(sweep.summary_text(summary))
+    print(f'results: {out / "results.csv"}')
+    if outcome.rows:
+        print(f'plot:    {out / "sweep.png"}')
+    return 130 if outcome.interrupted else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``fsw-cell`` argument parser."""
     p = argparse.ArgumentParser(prog='fsw-cell', description='Robotic FSW cell simulator '
@@ -148,6 +194,22 @@ def build_parser() -> argparse.ArgumentParser:
                           help='interval-analysis simplification of the dynamics (options: '
                           '--domain, --kt, --kp, --n-sub, --no-further, --out; --help)')
     simp.set_defaults(func=_cmd_simplify, passthrough=True)
+
+    sw = sub.add_parser('sweep', help='parameter sweep / Monte Carlo study on Dask')
+    sw.add_argument('spec', help='sweep spec (YAML; e.g. config/sweeps/process_window.yaml)')
+    sw.add_argument('--scheduler', default=None, metavar='tcp://HOST:8786',
+                    help='existing Dask scheduler (default: a local cluster)')
+    sw.add_argument('--workers', type=int, default=None,
+                    help='local cluster workers (default: one per core)')
+    sw.add_argument('--out', default=None, help='output folder (default sweeps/<UTC>_<name>)')
+    sw.add_argument('--mode', choices=('direct', 'lockstep'), default=None,
+                    help="runner of every run (default: the spec's, else direct)")
+    sw.add_argument('--keep-bags', action='store_true',
+                    help='keep each run folder (bag, summary, report) under OUT/runs/')
+    sw.add_argument('--dashboard', action='store_true',
+                    help='Dask dashboard of the local cluster on 127.0.0.1:8787 (needs bokeh)')
+    sw.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
+    sw.set_defaults(func=_cmd_sweep)
     return p
 
 

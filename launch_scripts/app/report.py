@@ -7,12 +7,19 @@ Summary figures (all SI):
   1 s) after it was enabled; ``force_error_rms_filtered`` after a zero-phase 5 Hz low-pass (the
   spindle-rate vibration removed).
 - ``overshoot`` [1]: (max low-passed force − reference) / reference while force control is on.
+- ``step_overshoot`` [1]: the largest excursion of the low-passed force beyond the reference on
+  the side away from the force at enable, relative to the reference: the overshoot of the
+  enable step response (``overshoot`` also counts a force that starts above the reference).
 - ``settling_time`` [s]: from force-control enable until the low-passed force stays within
   ±5 % of the reference (until force control is switched off).
 - ``plunge_depth_mean``, ``plunge_depth_std`` [m] over the weld phase.
 - ``lateral_deviation_max``, ``vertical_deviation_max`` [m]: actual TCP (``/tcp_pose``) vs the
   programmed path (``/tcp_pose_programmed``) over the weld phase; lateral is horizontal and
   perpendicular to the direction of travel, vertical along world z.
+- ``axial_force_mean`` [N], ``traverse_force_mean`` [N], ``spindle_torque_mean`` [N·m]: steady
+  process loads, means over the second half of the weld phase of ``/fsw/wrench``: the axial
+  force −F_z, the traverse force (the in-plane force against the direction of travel of the
+  programmed path, in world) and the magnitude of the torque about the spindle axis z_T.
 - ``real_time_factor`` [1]: given by the runner (sim time / wall time).
 
 Pure module (rosbags, numpy, scipy, matplotlib): no rclpy.
@@ -52,12 +59,17 @@ def load_run(bag: Path) -> dict[str, Any]:
 
     run: dict[str, Any] = {}
     run['force'] = series('/fsw/wrench', lambda m: -m.wrench.force.z)
+    run['wrench'] = series('/fsw/wrench', lambda m: [
+        m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x,
+        m.wrench.torque.y, m.wrench.torque.z])
     run['force_measured'] = series('/ft_sensor/wrench', lambda m: -m.wrench.force.z)
     run['reference'] = series('/fsw/force_reference', lambda m: m.data, stamped=False)
     run['depth'] = series('/fsw/plunge_depth', lambda m: m.data, stamped=False)
     run['correction'] = series('/rsi/correction', lambda m: m.vector.z)
     run['pose'] = series('/tcp_pose', lambda m: [m.pose.position.x, m.pose.position.y,
                                                  m.pose.position.z])
+    run['orientation'] = series('/tcp_pose', lambda m: [
+        m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w])
     run['programmed'] = series('/tcp_pose_programmed', lambda m: [
         m.pose.position.x, m.pose.position.y, m.pose.position.z])
     run['torque'] = series('/joint_states', lambda m: list(m.effort))
@@ -111,11 +123,13 @@ def summarize(run: dict[str, Any], *, real_time_factor: float | None = None) -> 
     ref = _reference_at(run, tf)
     fl = _lowpass(tf, f) if tf.size else f
     t_on, t_off = _control_window(run)
-    out['overshoot'] = out['settling_time'] = None
+    out['overshoot'] = out['settling_time'] = out['step_overshoot'] = None
     ctrl = (tf >= t_on) & (tf < t_off) & np.isfinite(ref)
     if ctrl.any():
         r_final = float(np.median(ref[ctrl]))
         out['overshoot'] = float(max(0.0, (np.max(fl[ctrl]) - r_final) / r_final))
+        side = 1.0 if r_final >= float(fl[ctrl][0]) else -1.0
+        out['step_overshoot'] = float(max(0.0, np.max(side * (fl[ctrl] - r_final)) / r_final))
         outside = np.abs(fl[ctrl] - r_final) > 0.05 * r_final
         if not outside.any():
             out['settling_time'] = 0.0
@@ -142,7 +156,47 @@ def summarize(run: dict[str, Any], *, real_time_factor: float | None = None) -> 
     lat, vert = path_deviation(run, w0, w1)
     out['lateral_deviation_max'] = float(np.max(np.abs(lat))) if lat.size else None
     out['vertical_deviation_max'] = float(np.max(np.abs(vert))) if vert.size else None
+    out.update(weld_loads(run, w0, w1))
     out['duration'] = float(tf[-1] - tf[0]) if tf.size > 1 else 0.0
+    return out
+
+
+def _rotate(quat: Array, v: Array) -> Array:
+    """``R(quat) v`` row by row; ``quat`` (N, 4) as x, y, z, w (unit), ``v`` (N, 3)."""
+    u, w = quat[:, :3], quat[:, 3:4]
+    t = 2.0 * np.cross(u, v)
+    return np.asarray(v + w * t + np.cross(u, t), dtype=np.float64)
+
+
+def weld_loads(run: dict[str, Any], w0: float, w1: float) -> dict[str, float | None]:
+    """Axial force, traverse force and spindle torque over the second half of ``[w0, w1)``
+    (the weld phase; a run that ends while welding ends the window)."""
+    out: dict[str, float | None] = {'axial_force_mean': None, 'traverse_force_mean': None,
+                                    'spindle_torque_mean': None}
+    tw, W = run['wrench']
+    if not np.isfinite(w0) or tw.size == 0:
+        return out
+    end = min(w1, float(tw[-1]))
+    sel = (tw >= w0 + 0.5 * (end - w0)) & (tw <= end)
+    if not sel.any():
+        return out
+    out['axial_force_mean'] = float(-np.mean(W[sel, 2]))
+    out['spindle_torque_mean'] = float(abs(np.mean(W[sel, 5])))
+    tp, quat = run['orientation']
+    tq, q = run['programmed']
+    if tp.size and tq.size > 1:
+        t = tw[sel]
+        # F_W = R_WT F_T: the tool's wrench in world; travel direction = horizontal tangent
+        # of the programmed path.
+        Q = np.column_stack([np.interp(t, tp, quat[:, i]) for i in range(4)])
+        Q /= np.linalg.norm(Q, axis=1, keepdims=True)
+        F_W = _rotate(Q, W[sel, :3])
+        d = np.column_stack([np.interp(t, tq, np.gradient(q[:, i], tq)) for i in range(2)])
+        n = np.linalg.norm(d, axis=1)
+        ok = n > 1e-9
+        if ok.any():
+            u = d[ok] / n[ok, None]
+            out['traverse_force_mean'] = float(-np.mean(np.sum(F_W[ok, :2] * u, axis=1)))
     return out
 
 

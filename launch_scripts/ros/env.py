@@ -19,6 +19,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import threading
 from typing import Any
 
 
@@ -55,13 +56,20 @@ def apply_defaults() -> None:
 class StopFlag:
     """SIGINT/SIGTERM set a flag that the run loop polls between steps (a KeyboardInterrupt
     raised inside the executor's C++ code would not be catchable cleanly). Restores the previous
-    handlers on exit."""
+    handlers on exit.
+
+    Python delivers signals to the main thread only, and only there can handlers be installed:
+    in another thread (a run executed by a task scheduler's worker thread, e.g. a sweep on Dask)
+    no handler is installed and the flag stays down; the process that owns the main thread
+    decides what a signal stops."""
 
     def __init__(self) -> None:
         self.stopped = False
         self._old: dict[int, Any] = {}
 
     def __enter__(self) -> 'StopFlag':
+        if threading.current_thread() is not threading.main_thread():
+            return self
         for sig in (signal.SIGINT, signal.SIGTERM):
             self._old[sig] = signal.signal(sig, self._set)
         return self

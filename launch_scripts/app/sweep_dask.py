@@ -1,0 +1,200 @@
+"""The Dask layer of ``fsw-cell sweep``: a cluster, the runs as tasks, results as they finish.
+
+Without a scheduler address a ``distributed.LocalCluster`` is started on this machine: worker
+processes with one thread each (a run is single-threaded Python), one per core unless told,
+every scheduler and worker socket bound to 127.0.0.1, no dashboard unless asked. With an
+address the sweep connects a ``distributed.Client`` to an existing cluster (``dask scheduler``
+and ``dask worker tcp://HOST:8786`` on any machines that have this package installed).
+
+Every worker runs its tasks with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (set in the worker
+process before a run, whatever the worker was started with); for lockstep runs, which create
+ROS nodes, each worker process also claims a ``ROS_DOMAIN_ID`` of its own in 1..101 among the
+live workers of its host (a scheduler-side lock and variable keep the table), so two workers
+on one machine never share a DDS domain. Before the first run every worker imports the cell
+once (``warm_up``), so the first run does not pay the import time.
+
+Results are appended to ``results.csv`` as they arrive; Ctrl-C (SIGINT) or SIGTERM cancels the
+runs not finished yet and keeps every finished row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import logging
+import os
+from pathlib import Path
+import signal
+import socket
+from typing import Any, Sequence
+import uuid
+
+from launch_scripts.app.sweep import execute_run, failed_row, ResultsTable, RunTask
+from launch_scripts.app.sweep import SweepProgress, SweepSpec
+
+LOCALHOST = '127.0.0.1'
+DOMAIN_LOCK = 'fsw-cell-ros-domains'
+DOMAIN_IDS = range(1, 102)
+WORKER_ENV = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+
+
+def local_workers() -> int:
+    """Cores this process may use (the default number of local workers)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def start_client(*, scheduler: str | None = None, workers: int | None = None,
+                 dashboard: bool = False) -> tuple[Any, Any]:
+    """A ``distributed.Client`` and the ``LocalCluster`` it owns (None with ``scheduler``).
+
+    Raises
+    ------
+    ValueError
+        On ``workers`` with ``scheduler``, a worker count out of range, or ``dashboard``
+        without bokeh installed.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        if workers is not None:
+            raise ValueError('--workers starts a local cluster; it cannot be combined with '
+                             '--scheduler (start the workers with `dask worker`)')
+        return Client(scheduler, timeout='20s'), None
+    n = local_workers() if workers is None else workers
+    if not 1 <= n <= 256:
+        raise ValueError(f'--workers {n} is out of range; allowed [1, 256]')
+    dash = None
+    if dashboard:
+        try:
+            import bokeh  # noqa: F401
+        except ImportError:
+            raise ValueError("--dashboard needs bokeh (pip install 'bokeh>=3.1'), which is not "
+                             'installed') from None
+        dash = f'{LOCALHOST}:8787'
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
+                           dashboard_address=dash, worker_dashboard_address=None,
+                           env=dict(WORKER_ENV), silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def warm_up() -> str:
+    """Import the cell in this worker (done once per worker before the first run)."""
+    os.environ.update(WORKER_ENV)
+    from launch_scripts.ros.env import apply_defaults
+    apply_defaults()
+    import launch_scripts.app.report  # noqa: F401
+    import launch_scripts.app.run  # noqa: F401
+    import launch_scripts.graph.direct  # noqa: F401
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot  # noqa: F401
+    return socket.gethostname()
+
+
+_domain: dict[str, int] = {}  # worker address -> its domain (in the worker process)
+
+
+def _claim_domain() -> int:
+    """A ROS_DOMAIN_ID for this worker process, distinct among the live workers of its host."""
+    from distributed import get_client, get_worker, Lock, Variable
+
+    worker = get_worker()
+    if worker.address in _domain:
+        return _domain[worker.address]
+    client = get_client()
+    host = socket.gethostname()
+    with Lock(DOMAIN_LOCK):
+        table = Variable(DOMAIN_LOCK)
+        try:
+            taken: dict[str, dict[str, int]] = dict(table.get(timeout=0.5))
+        except TimeoutError:
+            taken = {}
+        alive = set(client.scheduler_info(n_workers=-1)['workers'])
+        here = {a: d for a, d in taken.get(host, {}).items() if a in alive}
+        free = [d for d in DOMAIN_IDS if d not in here.values()]
+        if not free:
+            raise RuntimeError(f'more than {len(DOMAIN_IDS)} lockstep workers on {host}: no '
+                               'ROS_DOMAIN_ID left in 1..101')
+        here[worker.address] = free[0]
+        taken[host] = here
+        table.set(taken)
+    _domain[worker.address] = free[0]
+    return free[0]
+
+
+def worker_run(task: RunTask) -> dict[str, Any]:
+    """The task a worker executes: its environment set, then :func:`execute_run`."""
+    os.environ.update(WORKER_ENV)
+    if task.mode == 'lockstep':
+        try:
+            os.environ['ROS_DOMAIN_ID'] = str(_claim_domain())
+        except ValueError:  # not inside a Dask worker: keep this process's domain
+            pass
+    return execute_run(task)
+
+
+@dataclass
+class SweepOutcome:
+    """What :func:`run_sweep` did."""
+
+    rows: list[dict[str, Any]]
+    interrupted: bool
+    workers: int
+
+
+class _Stop(Exception):
+    """SIGTERM, turned into the same path as Ctrl-C."""
+
+
+def _on_term(*_: Any) -> None:
+    raise _Stop()
+
+
+def run_sweep(spec: SweepSpec, tasks: Sequence[RunTask], *, client: Any, out: Path,
+              progress: bool = True) -> SweepOutcome:
+    """Submit every run to ``client``'s cluster and write ``out/results.csv`` as rows arrive.
+
+    Ctrl-C (KeyboardInterrupt) or SIGTERM cancels what has not finished; the rows that did
+    are kept. A run whose worker died or raised is a row with its error.
+    """
+    from distributed import as_completed
+
+    table = ResultsTable(Path(out) / 'results.csv', spec)
+    bar = SweepProgress(len(tasks), enabled=progress, label=f'sweep {spec.name}')
+    workers = len(client.scheduler_info(n_workers=-1)['workers'])
+    interrupted = False
+    try:
+        old = signal.signal(signal.SIGTERM, _on_term)
+    except ValueError:  # not the main thread: SIGTERM stays the caller's
+        old = None
+    futures: list[Any] = []
+    try:
+        client.run(warm_up)
+        sweep_id = uuid.uuid4().hex[:8]
+        futures = [client.submit(worker_run, t, key=f'fsw-run-{sweep_id}-{t.index:05d}',
+                                 pure=False, priority=-t.index) for t in tasks]
+        by_key = {f.key: t for f, t in zip(futures, tasks)}
+        bar.start()
+        for fut in as_completed(futures):
+            task = by_key[fut.key]
+            if fut.status == 'cancelled':
+                continue
+            if fut.status == 'finished':
+                row = fut.result()
+            else:
+                row = failed_row(task, fut.exception())
+            fut.release()
+            bar.update(table.append(row))
+    except (KeyboardInterrupt, _Stop):
+        interrupted = True
+        pending = [f for f in futures if not f.done()]
+        if pending:
+            client.cancel(pending)
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
+        bar.close()
+        rows = table.finish()
+    return SweepOutcome(rows=rows, interrupted=interrupted, workers=workers)
