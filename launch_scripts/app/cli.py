@@ -101,7 +101,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     import yaml
 
-    from launch_scripts.app import sweep
+    from launch_scripts.app import sweep, sweep_report
     spec = sweep.load_spec(args.spec)
     tasks = sweep.expand(spec, mode=args.mode)
     if args.out:
@@ -128,12 +128,12 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         client.close()
         if cluster is not None:
             cluster.close()
-    summary = sweep.sweep_summary(spec, outcome.rows, total=len(tasks),
-                                  interrupted=outcome.interrupted)
+    summary = sweep_report.sweep_summary(spec, outcome.rows, total=len(tasks),
+                                         interrupted=outcome.interrupted)
     (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     if outcome.rows:
-        sweep.plot_sweep(spec, outcome.rows, out / 'sweep.png')
-    print(sweep.summary_text(summary))
+        sweep_report.plot_sweep(spec, outcome.rows, out / 'sweep.png')
+    print(sweep_report.summary_text(summary))
     print(f'results: {out / "results.csv"}')
     if outcome.rows:
         print(f'plot:    {out / "sweep.png"}')

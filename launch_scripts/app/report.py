@@ -12,14 +12,17 @@ Summary figures (all SI):
   enable step response (``overshoot`` also counts a force that starts above the reference).
 - ``settling_time`` [s]: from force-control enable until the low-passed force stays within
   ±5 % of the reference (until force control is switched off).
-- ``plunge_depth_mean``, ``plunge_depth_std`` [m] over the weld phase.
+- ``plunge_depth_mean``, ``plunge_depth_std`` [m] over the weld phase (its longest stretch,
+  when the phase detector enters it more than once).
 - ``lateral_deviation_max``, ``vertical_deviation_max`` [m]: actual TCP (``/tcp_pose``) vs the
   programmed path (``/tcp_pose_programmed``) over the weld phase; lateral is horizontal and
   perpendicular to the direction of travel, vertical along world z.
-- ``axial_force_mean`` [N], ``traverse_force_mean`` [N], ``spindle_torque_mean`` [N·m]: steady
-  process loads, means over the second half of the weld phase of ``/fsw/wrench``: the axial
-  force −F_z, the traverse force (the in-plane force against the direction of travel of the
-  programmed path, in world) and the magnitude of the torque about the spindle axis z_T.
+- ``weld_axial_force``, ``weld_traverse_force`` [N], ``weld_spindle_torque`` [N·m],
+  ``weld_plunge_depth`` [m]: the steady weld, means over the second half of the programmed
+  weld travel (where the programmed path moves horizontally at more than half its top speed
+  with the tool in the material): the axial force −F_z of ``/fsw/wrench``, the traverse force
+  (its in-plane part against the direction of travel, in world), the magnitude of the torque
+  about the spindle axis z_T, and the plunge depth.
 - ``real_time_factor`` [1]: given by the runner (sim time / wall time).
 
 Pure module (rosbags, numpy, scipy, matplotlib): no rclpy.
@@ -79,13 +82,22 @@ def load_run(bag: Path) -> dict[str, Any]:
 
 
 def _window(run: dict[str, Any], phase: str) -> tuple[float, float]:
-    """[start, end) of the first occurrence of ``phase`` (empty window if absent)."""
+    """[start, end) of the longest occurrence of ``phase`` (empty window if absent).
+
+    The process's phase detector can enter a phase more than once: a weld program that stops
+    between two travel motions drops back to ``dwell`` in between, and a soft robot's sway
+    during the plunge can look like travel for a moment. The longest stretch is the one meant.
+    """
     phases = run['phases']
+    best = (np.inf, np.inf)
+    end_of_run = run['force'][0][-1] if run['force'][0].size else np.inf
     for i, (t, name) in enumerate(phases):
         if name == phase:
             end = phases[i + 1][0] if i + 1 < len(phases) else np.inf
-            return t, end
-    return np.inf, np.inf
+            if not np.isfinite(best[0]) or (min(end, end_of_run) - t
+                                            > min(best[1], end_of_run) - best[0]):
+                best = (t, end)
+    return best
 
 
 def _reference_at(run: dict[str, Any], t: Array) -> Array:
@@ -156,7 +168,7 @@ def summarize(run: dict[str, Any], *, real_time_factor: float | None = None) -> 
     lat, vert = path_deviation(run, w0, w1)
     out['lateral_deviation_max'] = float(np.max(np.abs(lat))) if lat.size else None
     out['vertical_deviation_max'] = float(np.max(np.abs(vert))) if vert.size else None
-    out.update(weld_loads(run, w0, w1))
+    out.update(weld_loads(run))
     out['duration'] = float(tf[-1] - tf[0]) if tf.size > 1 else 0.0
     return out
 
@@ -168,35 +180,42 @@ def _rotate(quat: Array, v: Array) -> Array:
     return np.asarray(v + w * t + np.cross(u, t), dtype=np.float64)
 
 
-def weld_loads(run: dict[str, Any], w0: float, w1: float) -> dict[str, float | None]:
-    """Axial force, traverse force and spindle torque over the second half of ``[w0, w1)``
-    (the weld phase; a run that ends while welding ends the window)."""
-    out: dict[str, float | None] = {'axial_force_mean': None, 'traverse_force_mean': None,
-                                    'spindle_torque_mean': None}
+def weld_loads(run: dict[str, Any]) -> dict[str, float | None]:
+    """The ``weld_*`` figures: means over the steady weld, the second half (in time) of the
+    samples at which the programmed path travels horizontally at more than half its top speed
+    with the tool in the material (plunge depth > 0). The program, not the process's phase
+    detector, says where the weld is: a stop between two weld motions or a retract-like
+    withdrawal does not cut it short."""
+    keys = ('weld_axial_force', 'weld_traverse_force', 'weld_spindle_torque',
+            'weld_plunge_depth')
+    out: dict[str, float | None] = dict.fromkeys(keys)
     tw, W = run['wrench']
-    if not np.isfinite(w0) or tw.size == 0:
+    tq, q = run['programmed']
+    td, d = run['depth']
+    if tw.size == 0 or tq.size < 2 or td.size == 0:
         return out
-    end = min(w1, float(tw[-1]))
-    sel = (tw >= w0 + 0.5 * (end - w0)) & (tw <= end)
+    # Horizontal tangent of the programmed path at the wrench samples [m/s].
+    v = np.column_stack([np.interp(tw, tq, np.gradient(q[:, i], tq)) for i in range(2)])
+    speed = np.linalg.norm(v, axis=1)
+    inside = np.interp(tw, td, d) > 0.0
+    top = float(np.max(speed[inside])) if inside.any() else 0.0
+    sel = inside & (speed > 0.5 * top) & (top > 1e-9)
     if not sel.any():
         return out
-    out['axial_force_mean'] = float(-np.mean(W[sel, 2]))
-    out['spindle_torque_mean'] = float(abs(np.mean(W[sel, 5])))
+    t = tw[sel]
+    sel &= tw >= t[0] + 0.5 * (t[-1] - t[0])
+    out['weld_axial_force'] = float(-np.mean(W[sel, 2]))
+    out['weld_spindle_torque'] = float(abs(np.mean(W[sel, 5])))
+    out['weld_plunge_depth'] = float(np.mean(np.interp(tw[sel], td, d)))
     tp, quat = run['orientation']
-    tq, q = run['programmed']
-    if tp.size and tq.size > 1:
-        t = tw[sel]
-        # F_W = R_WT F_T: the tool's wrench in world; travel direction = horizontal tangent
-        # of the programmed path.
-        Q = np.column_stack([np.interp(t, tp, quat[:, i]) for i in range(4)])
+    if tp.size:
+        # F_W = R_WT F_T: the wrench on the tool in world; the traverse force is its in-plane
+        # part against the direction of travel.
+        Q = np.column_stack([np.interp(tw[sel], tp, quat[:, i]) for i in range(4)])
         Q /= np.linalg.norm(Q, axis=1, keepdims=True)
         F_W = _rotate(Q, W[sel, :3])
-        d = np.column_stack([np.interp(t, tq, np.gradient(q[:, i], tq)) for i in range(2)])
-        n = np.linalg.norm(d, axis=1)
-        ok = n > 1e-9
-        if ok.any():
-            u = d[ok] / n[ok, None]
-            out['traverse_force_mean'] = float(-np.mean(np.sum(F_W[ok, :2] * u, axis=1)))
+        u = v[sel] / speed[sel, None]
+        out['weld_traverse_force'] = float(-np.mean(np.sum(F_W[:, :2] * u, axis=1)))
     return out
 
 

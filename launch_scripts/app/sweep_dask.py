@@ -28,8 +28,8 @@ import socket
 from typing import Any, Sequence
 import uuid
 
-from launch_scripts.app.sweep import execute_run, failed_row, ResultsTable, RunTask
-from launch_scripts.app.sweep import SweepProgress, SweepSpec
+from launch_scripts.app.sweep import execute_run, failed_row, ResultsTable, RunTask, SweepSpec
+from launch_scripts.app.sweep_report import SweepProgress
 
 LOCALHOST = '127.0.0.1'
 DOMAIN_LOCK = 'fsw-cell-ros-domains'
@@ -61,7 +61,11 @@ def start_client(*, scheduler: str | None = None, workers: int | None = None,
         if workers is not None:
             raise ValueError('--workers starts a local cluster; it cannot be combined with '
                              '--scheduler (start the workers with `dask worker`)')
-        return Client(scheduler, timeout='20s'), None
+        try:
+            return Client(scheduler, timeout='20s'), None
+        except (OSError, TimeoutError) as exc:
+            raise ValueError(f'--scheduler {scheduler}: cannot connect '
+                             f'({" ".join(str(exc).split())})') from None
     n = local_workers() if workers is None else workers
     if not 1 <= n <= 256:
         raise ValueError(f'--workers {n} is out of range; allowed [1, 256]')
@@ -171,7 +175,11 @@ def run_sweep(spec: SweepSpec, tasks: Sequence[RunTask], *, client: Any, out: Pa
         old = None
     futures: list[Any] = []
     try:
-        client.run(warm_up)
+        try:
+            client.run(warm_up)
+        except ImportError as exc:
+            raise ValueError(f'a worker cannot import the cell ({exc}); install this package '
+                             'on every worker') from None
         sweep_id = uuid.uuid4().hex[:8]
         futures = [client.submit(worker_run, t, key=f'fsw-run-{sweep_id}-{t.index:05d}',
                                  pure=False, priority=-t.index) for t in tasks]
