@@ -4,9 +4,9 @@ The same 8-run sweep (``short_weld``, direct mode, ``--duration`` 8 s, eight val
 process damping) runs on a LocalCluster of 1 worker and then of 2 workers; the ratio of the
 two run phases is the speed-up (target >= 1.7x on 2 cores). The per-run overhead compares the
 1-worker run phase with the same 8 runs done bare, ``run_scenario`` called in this process
-(after a warm-up run that pays the imports, as the sweep's workers do before their first
-run), measured before and after the sweeps (target < 5 %). Cluster start-up and the workers'
-warm-up are reported apart: they are paid once per sweep, not per run.
+(after a warm-up run that pays the imports and first-use costs, as every sweep worker does
+before its first run), measured before and after the sweeps (target < 5 %). Cluster start-up
+and the workers' warm-up are reported apart: they are paid once per sweep, not per run.
 
 Usage: ``.venv/bin/python bench/bench_sweep.py [--duration S]``. The numbers are wall-clock
 times on a shared machine: compare them within one run only.
@@ -55,7 +55,7 @@ def _cluster(spec: sweep.SweepSpec, tasks: list[sweep.RunTask], n: int, tmp: Pat
     t0 = time.perf_counter()
     client, cluster = start_client(workers=n)
     t1 = time.perf_counter()
-    client.run(warm_up)
+    client.run(warm_up, tasks[0].scenario)
     t2 = time.perf_counter()
     out = tmp / f'sweep_{n}'
     out.mkdir()

@@ -2,9 +2,10 @@
 
 A scheduler and two workers are started as separate processes (the ``dask scheduler`` and
 ``dask worker`` CLIs of the venv, bound to 127.0.0.1); ``fsw-cell sweep --scheduler`` runs a
-4-run sweep (2 laws x 2 seeded draws of the process damping) on them; ``fsw-cell sweep
---workers 2`` runs it again on its own LocalCluster. The two results tables agree cell for cell
-except the timing column, and their metrics differ from run to run (the table is not constant).
+4-run sweep (2 laws x 2 seeded draws of the process damping) on them; the same sweep runs again
+on the default local cluster of two workers (``start_client`` and ``run_sweep``, what
+``fsw-cell sweep --workers 2`` calls). The two results tables agree cell for cell except the
+timing column, and their metrics differ from run to run (the table is not constant).
 """
 
 from __future__ import annotations
@@ -16,10 +17,13 @@ import subprocess
 import sys
 import time
 
+import psutil
 import pytest
 import yaml
 
+from launch_scripts.app import sweep
 from launch_scripts.app.sweep import read_results, TIMING_COLUMNS
+from launch_scripts.app.sweep_dask import run_sweep, start_client
 
 BIN = Path(sys.executable).parent
 SPEC = {
@@ -33,6 +37,14 @@ SPEC = {
 METRICS = ('force_error_rms_filtered', 'step_overshoot', 'plunge_depth_mean')
 
 
+def listening_addresses(pids: list[int]) -> set[str]:
+    """IP addresses the processes ``pids`` and their children listen on."""
+    procs = [psutil.Process(p) for p in pids]
+    procs += [c for p in list(procs) for c in p.children(recursive=True)]
+    return {c.laddr.ip for p in procs for c in p.net_connections(kind='inet')
+            if c.status == psutil.CONN_LISTEN}
+
+
 def _env() -> dict[str, str]:
     return {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
 
@@ -43,7 +55,8 @@ def cluster(tmp_path):
     sched_file = tmp_path / 'scheduler.json'
     procs = [subprocess.Popen(
         [str(BIN / 'dask'), 'scheduler', '--host', '127.0.0.1', '--port', '0',
-         '--no-dashboard', '--scheduler-file', str(sched_file)],
+         '--no-dashboard', '--dashboard-address', '127.0.0.1:0', '--scheduler-file',
+         str(sched_file)],
         env=_env(), stdout=subprocess.DEVNULL, stderr=open(tmp_path / 'scheduler.log', 'w'))]
     try:
         deadline = time.monotonic() + 60.0
@@ -54,7 +67,8 @@ def cluster(tmp_path):
         for i in range(2):
             procs.append(subprocess.Popen(
                 [str(BIN / 'dask'), 'worker', address, '--host', '127.0.0.1', '--nthreads', '1',
-                 '--nworkers', '1', '--no-dashboard', '--name', f'w{i}'],
+                 '--nworkers', '1', '--no-dashboard', '--dashboard-address', '127.0.0.1:0',
+                 '--name', f'w{i}'],
                 env=_env(), stdout=subprocess.DEVNULL,
                 stderr=open(tmp_path / f'worker{i}.log', 'w')))
         from distributed import Client
@@ -62,6 +76,7 @@ def cluster(tmp_path):
             client.wait_for_workers(2, timeout=60)
             hosts = {w['host'] for w in client.scheduler_info()['workers'].values()}
             assert hosts == {'127.0.0.1'}
+        assert listening_addresses([p.pid for p in procs]) == {'127.0.0.1'}
         yield address
     finally:
         for p in reversed(procs):
@@ -74,9 +89,14 @@ def cluster(tmp_path):
                 p.wait()
 
 
-def _sweep(tmp_path: Path, out: str, *args: str) -> list[dict[str, str]]:
+def _spec(tmp_path: Path) -> Path:
     spec = tmp_path / 'spec.yaml'
     spec.write_text(yaml.safe_dump(SPEC, sort_keys=False))
+    return spec
+
+
+def _sweep(tmp_path: Path, out: str, *args: str) -> list[dict[str, str]]:
+    spec = _spec(tmp_path)
     done = subprocess.run([str(BIN / 'fsw-cell'), 'sweep', str(spec), '--out',
                            str(tmp_path / out), '-q', *args], env=_env(), cwd=tmp_path,
                           capture_output=True, text=True, timeout=240)
@@ -90,7 +110,19 @@ def _sweep(tmp_path: Path, out: str, *args: str) -> list[dict[str, str]]:
 def test_sweep_on_a_cluster_by_address_equals_the_sweep_on_the_local_cluster(tmp_path,
                                                                              cluster):
     remote = _sweep(tmp_path, 'remote', '--scheduler', cluster)
-    local = _sweep(tmp_path, 'local', '--workers', '2')
+    spec = sweep.load_spec(_spec(tmp_path))
+    client, local_cluster = start_client(workers=2)
+    try:
+        workers = client.scheduler_info()['workers'].values()
+        assert {w['host'] for w in workers} == {'127.0.0.1'} and len(workers) == 2
+        assert listening_addresses([os.getpid()]) == {'127.0.0.1'}
+        (tmp_path / 'local').mkdir()
+        run_sweep(spec, sweep.expand(spec), client=client, out=tmp_path / 'local',
+                  progress=False)
+    finally:
+        client.close()
+        local_cluster.close()
+    local = read_results(tmp_path / 'local' / 'results.csv')
     assert [r['run'] for r in remote] == ['0', '1', '2', '3']
     for row in remote:
         assert row['status'] != 'failed' and row['error'] == '', row

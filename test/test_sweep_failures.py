@@ -5,7 +5,7 @@
   carries that error and the other rows are complete.
 - Ctrl-C: SIGINT to a ``fsw-cell sweep`` process in the middle of a sweep leaves a readable
   results.csv holding every run the sweep reported finished, exit status 130, and no worker
-  process of its local cluster behind.
+  process of its local cluster behind (whose every socket listened on 127.0.0.1 only).
 """
 
 from __future__ import annotations
@@ -83,6 +83,9 @@ def test_sigint_keeps_every_finished_run_and_stops_the_cluster(tmp_path):
             time.sleep(0.05)
         children = psutil.Process(proc.pid).children(recursive=True)
         assert len(children) >= 2      # the workers (and their nannies' processes)
+        listening = {c.laddr.ip for p in [psutil.Process(proc.pid)] + children
+                     for c in p.net_connections(kind='inet') if c.status == psutil.CONN_LISTEN}
+        assert listening == {'127.0.0.1'}
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)
     finally:

@@ -460,7 +460,7 @@ def spec_from_mapping(doc: Any, *, source: str = 'sweep spec', base_dir: Path | 
         load_scenario(scenario)
     except ValueError as exc:
         raise _fail(source, 'scenario', str(exc)) from None
-    name = str(doc.get('name', Path(source).stem))
+    name = str(doc.get('name', re.sub(r'[^A-Za-z0-9_.-]+', '_', Path(source).stem)))
     if not re.fullmatch(r'[A-Za-z0-9_.-]+', name):
         raise _fail(source, 'name', f'{name!r} may hold only letters, digits, _ . -')
     mode = doc.get('mode', 'direct')

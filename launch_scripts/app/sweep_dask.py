@@ -9,9 +9,10 @@ and ``dask worker tcp://HOST:8786`` on any machines that have this package insta
 Every worker runs its tasks with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (set in the worker
 process before a run, whatever the worker was started with); for lockstep runs, which create
 ROS nodes, each worker process also claims a ``ROS_DOMAIN_ID`` of its own in 1..101 among the
-live workers of its host (a scheduler-side lock and variable keep the table), so two workers
-on one machine never share a DDS domain. Before the first run every worker imports the cell
-once (``warm_up``), so the first run does not pay the import time.
+live workers of its host (a scheduler-side lock and variable keep the table; the search starts
+at an id derived from the scheduler's address), so two workers on one machine never share a
+DDS domain. Before the first run every worker imports the cell once and stops Dask's
+statistical profiler (``warm_up``), so the runs pay neither.
 
 Results are appended to ``results.csv`` as they arrive; Ctrl-C (SIGINT) or SIGTERM cancels the
 runs not finished yet and keeps every finished row.
@@ -27,6 +28,7 @@ import signal
 import socket
 from typing import Any, Sequence
 import uuid
+import zlib
 
 from launch_scripts.app.sweep import execute_run, failed_row, ResultsTable, RunTask, SweepSpec
 from launch_scripts.app.sweep_report import SweepProgress
@@ -78,22 +80,51 @@ def start_client(*, scheduler: str | None = None, workers: int | None = None,
                              'installed') from None
         dash = f'{LOCALHOST}:8787'
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
-                           dashboard_address=dash, worker_dashboard_address=None,
+                           dashboard_address=dash or f'{LOCALHOST}:0',
+                           worker_dashboard_address=None,
                            env=dict(WORKER_ENV), silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
-def warm_up() -> str:
-    """Import the cell in this worker (done once per worker before the first run)."""
+def warm_up(scenario: str | None = None, dask_worker: Any = None) -> str:
+    """Prepare this worker for runs (once per worker, before the first run): import the cell,
+    draw a figure (matplotlib's font cache) and, given a scenario, run 0.05 s of it directly
+    with its report (whatever else a first run builds once); stop the worker's statistical
+    profiler, which samples the running task's stack every 10 ms (a few per cent of a
+    pure-Python run; a sweep never reads the profile). Returns the host name."""
     os.environ.update(WORKER_ENV)
     from launch_scripts.ros.env import apply_defaults
     apply_defaults()
+    import io
+
     import launch_scripts.app.report  # noqa: F401
     import launch_scripts.app.run  # noqa: F401
     import launch_scripts.graph.direct  # noqa: F401
     import matplotlib
     matplotlib.use('Agg')
-    import matplotlib.pyplot  # noqa: F401
+    import matplotlib.pyplot as plt
+    fig = plt.figure(figsize=(1, 1))
+    fig.gca().plot([0, 1])
+    fig.savefig(io.BytesIO(), format='png')
+    plt.close(fig)
+    if scenario is not None:
+        import shutil
+        import tempfile
+
+        from launch_scripts.app.run import run_scenario
+        tmp = tempfile.mkdtemp(prefix='fsw_sweep_warm_up_')
+        try:
+            run_scenario(scenario, mode='direct', duration=0.05, out=Path(tmp) / 'run',
+                         progress=False)
+        except Exception:  # a run that fails says why in its own row
+            pass
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+    if dask_worker is not None:
+        for name in ('profile', 'profile-cycle'):
+            callback = getattr(dask_worker, 'periodic_callbacks', {}).get(name)
+            if callback is not None:
+                callback.stop()
     return socket.gethostname()
 
 
@@ -117,7 +148,11 @@ def _claim_domain() -> int:
             taken = {}
         alive = set(client.scheduler_info(n_workers=-1)['workers'])
         here = {a: d for a, d in taken.get(host, {}).items() if a in alive}
-        free = [d for d in DOMAIN_IDS if d not in here.values()]
+        # Start the search at a place that depends on the cluster, so that two sweeps (and
+        # other ROS processes of the machine, which pick their own ids) rarely meet.
+        k0 = zlib.crc32(str(worker.scheduler.address).encode()) % len(DOMAIN_IDS)
+        order = [DOMAIN_IDS[(k0 + k) % len(DOMAIN_IDS)] for k in range(len(DOMAIN_IDS))]
+        free = [d for d in order if d not in here.values()]
         if not free:
             raise RuntimeError(f'more than {len(DOMAIN_IDS)} lockstep workers on {host}: no '
                                'ROS_DOMAIN_ID left in 1..101')
@@ -176,7 +211,7 @@ def run_sweep(spec: SweepSpec, tasks: Sequence[RunTask], *, client: Any, out: Pa
     futures: list[Any] = []
     try:
         try:
-            client.run(warm_up)
+            client.run(warm_up, tasks[0].scenario if tasks else None)
         except ImportError as exc:
             raise ValueError(f'a worker cannot import the cell ({exc}); install this package '
                              'on every worker') from None
