@@ -11,8 +11,10 @@ process before a run, whatever the worker was started with); for lockstep runs, 
 ROS nodes, each worker process also claims a ``ROS_DOMAIN_ID`` of its own in 1..101 among the
 live workers of its host (a scheduler-side lock and variable keep the table; the search starts
 at an id derived from the scheduler's address), so two workers on one machine never share a
-DDS domain. Before the first run every worker imports the cell once and stops Dask's
-statistical profiler (``warm_up``), so the runs pay neither.
+DDS domain. Before the first run every worker imports the cell once (``warm_up``), so the
+first run does not pay it, and the local cluster's workers run without Dask's profiler and with
+a slower event-loop tick and memory monitor (``QUIET_WORKERS``), so that the runs are as fast as
+in a process of their own.
 
 Results are appended to ``results.csv`` as they arrive; Ctrl-C (SIGINT) or SIGTERM cancels the
 runs not finished yet and keeps every finished row.
@@ -37,6 +39,17 @@ LOCALHOST = '127.0.0.1'
 DOMAIN_LOCK = 'fsw-cell-ros-domains'
 DOMAIN_IDS = range(1, 102)
 WORKER_ENV = {'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}
+# A worker's event loop shares the interpreter with the run: its stack sampler (every 10 ms),
+# its event-loop tick (20 ms) and its memory monitor (100 ms) took ~15 % off a run measured
+# against the same run in a process without Dask (bench/bench_sweep.py); a sweep needs none of
+# them often. Applied to the local cluster; workers started with `dask worker` take them from
+# the environment (DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False, ...) or get the periodic
+# ones slowed down by warm_up.
+QUIET_WORKERS = {'distributed.worker.profile.enabled': False,
+                 'distributed.admin.tick.interval': '1s',
+                 'distributed.worker.memory.monitor-interval': '1s',
+                 'distributed.admin.system-monitor.interval': '5s'}
+_SLOWER_CALLBACKS_MS = {'tick': 1000.0, 'memory_monitor': 1000.0, 'monitor': 5000.0}
 
 
 def local_workers() -> int:
@@ -79,10 +92,12 @@ def start_client(*, scheduler: str | None = None, workers: int | None = None,
             raise ValueError("--dashboard needs bokeh (pip install 'bokeh>=3.1'), which is not "
                              'installed') from None
         dash = f'{LOCALHOST}:8787'
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
-                           dashboard_address=dash or f'{LOCALHOST}:0',
-                           worker_dashboard_address=None,
-                           env=dict(WORKER_ENV), silence_logs=logging.ERROR)
+    import dask
+    with dask.config.set(QUIET_WORKERS):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               host=LOCALHOST, dashboard_address=dash or f'{LOCALHOST}:0',
+                               worker_dashboard_address=None, env=dict(WORKER_ENV),
+                               silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
@@ -90,8 +105,8 @@ def warm_up(scenario: str | None = None, dask_worker: Any = None) -> str:
     """Prepare this worker for runs (once per worker, before the first run): import the cell,
     draw a figure (matplotlib's font cache) and, given a scenario, run 0.05 s of it directly
     with its report (whatever else a first run builds once); stop the worker's statistical
-    profiler, which samples the running task's stack every 10 ms (a few per cent of a
-    pure-Python run; a sweep never reads the profile). Returns the host name."""
+    profiler of tasks and slow down its event-loop tick and memory monitor (see
+    ``QUIET_WORKERS``). Returns the host name."""
     os.environ.update(WORKER_ENV)
     from launch_scripts.ros.env import apply_defaults
     apply_defaults()
@@ -120,11 +135,13 @@ def warm_up(scenario: str | None = None, dask_worker: Any = None) -> str:
             pass
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-    if dask_worker is not None:
-        for name in ('profile', 'profile-cycle'):
-            callback = getattr(dask_worker, 'periodic_callbacks', {}).get(name)
-            if callback is not None:
-                callback.stop()
+    callbacks = getattr(dask_worker, 'periodic_callbacks', {})
+    for name in ('profile', 'profile-cycle'):
+        if name in callbacks:
+            callbacks[name].stop()
+    for name, ms in _SLOWER_CALLBACKS_MS.items():
+        if name in callbacks:
+            callbacks[name].callback_time = max(float(callbacks[name].callback_time), ms)
     return socket.gethostname()
 
 
@@ -192,11 +209,12 @@ def _on_term(*_: Any) -> None:
 
 
 def run_sweep(spec: SweepSpec, tasks: Sequence[RunTask], *, client: Any, out: Path,
-              progress: bool = True) -> SweepOutcome:
+              progress: bool = True, warm: bool = True) -> SweepOutcome:
     """Submit every run to ``client``'s cluster and write ``out/results.csv`` as rows arrive.
 
-    Ctrl-C (KeyboardInterrupt) or SIGTERM cancels what has not finished; the rows that did
-    are kept. A run whose worker died or raised is a row with its error.
+    ``warm``: run :func:`warm_up` on every worker first (False: the caller did). Ctrl-C
+    (KeyboardInterrupt) or SIGTERM cancels what has not finished; the rows that did are kept.
+    A run whose worker died or raised is a row with its error.
     """
     from distributed import as_completed
 
@@ -211,7 +229,8 @@ def run_sweep(spec: SweepSpec, tasks: Sequence[RunTask], *, client: Any, out: Pa
     futures: list[Any] = []
     try:
         try:
-            client.run(warm_up, tasks[0].scenario if tasks else None)
+            if warm:
+                client.run(warm_up, tasks[0].scenario if tasks else None)
         except ImportError as exc:
             raise ValueError(f'a worker cannot import the cell ({exc}); install this package '
                              'on every worker') from None
