@@ -3,8 +3,9 @@
 - :func:`sweep_summary` / :func:`summary_text`: per grid point, the number of runs, their
   statuses, how many are within spec, min / median / max of each metric and the worst run of
   each limited metric (the largest share of its limit used); written as ``summary.json``.
-- :func:`plot_sweep`: ``sweep.png``, each metric against each varied parameter, or one 2-D
-  map per metric for a grid of two numeric parameters without draws.
+- :func:`plot_sweep`: ``sweep.png``, each metric against each varied parameter (colours: the
+  non-numeric grid values such as the control law; crosses: out of spec), or one 2-D map per
+  metric for a grid of two numeric parameters without draws.
 - :class:`SweepProgress`: runs done, failures, elapsed time and ETA on one stderr line.
 
 Pure module (numpy, matplotlib): no Dask, no rclpy.
@@ -18,7 +19,7 @@ import math
 from pathlib import Path
 import sys
 import time
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -119,12 +120,13 @@ def _numeric_axis(axis: Axis, rows: Sequence[Mapping[str, Any]]) -> bool:
 
 
 def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], path: Path) -> None:
-    """``sweep.png``: each metric against each varied parameter (colour: grid point when a
-    grid is combined with draws or holds a non-numeric axis; crosses: out of spec); one 2-D
-    map per metric for a grid of two numeric parameters without draws."""
+    """``sweep.png``: each metric against each varied parameter (colours: the values of the
+    non-numeric grid axes, else the grid points of a grid with draws; crosses: out of spec);
+    one 2-D map per metric for a grid of two numeric parameters without draws."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FormatStrFormatter, LogLocator, NullFormatter
 
     metrics = [m for m in spec.metrics
                if any(_num(r.get(m)) is not None for r in rows)] or list(spec.metrics)[:1]
@@ -163,9 +165,9 @@ def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], path: Path) -
             axs[k // ncol][k % ncol].axis('off')
     else:
         params = [a for a in spec.axes if _numeric_axis(a, rows)] or list(spec.axes[:1])
-        colour_by_point = bool(spec.grid) and (bool(spec.random) or any(
-            not _numeric_axis(a, rows) for a in spec.grid))
-        labels = sorted({int(r['point']) for r in rows})
+        group = _colour_groups(spec, rows)
+        labels = sorted({group(r) for r in rows})
+        coloured = len(labels) > 1
         cmap = plt.get_cmap('tab10')
         fig, axs = plt.subplots(len(metrics), max(1, len(params)),
                                 figsize=(3.6 * max(1, len(params)), 2.8 * len(metrics)),
@@ -173,19 +175,18 @@ def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], path: Path) -
         for i, m in enumerate(metrics):
             for j, axis in enumerate(params):
                 a = axs[i][j]
-                for p in labels:
-                    g = [r for r in rows if int(r['point']) == p and _num(r.get(m)) is not None]
-                    colour = cmap(labels.index(p) % 10) if colour_by_point else 'C0'
+                for k, lab in enumerate(labels):
+                    g = [r for r in rows if group(r) == lab and _num(r.get(m)) is not None]
+                    colour = cmap(k % 10) if coloured else 'C0'
                     for outside in (False, True):
                         sel = [r for r in g if (r.get('within_spec') is False) == outside]
                         if not sel:
                             continue
                         xv = [r.get(axis.name) if _numeric_axis(axis, rows)
                               else str(r.get(axis.name)) for r in sel]
-                        label = point_label(spec, sel[0]) if colour_by_point and not outside \
-                            else None
                         a.scatter(xv, [_num(r.get(m)) for r in sel], s=14,
-                                  marker='x' if outside else 'o', color=colour, label=label)
+                                  marker='x' if outside else 'o', color=colour,
+                                  label=lab if coloured else None)
                 if i == len(metrics) - 1:
                     a.set_xlabel(axis.name, fontsize=8)
                 if j == 0:
@@ -193,7 +194,10 @@ def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], path: Path) -
                 a.tick_params(labelsize=7)
                 if axis.targets[0].how == 'relative' or axis.dist == 'log_uniform':
                     a.set_xscale('log')
-        if colour_by_point:
+                    a.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+                    a.xaxis.set_major_formatter(FormatStrFormatter('%g'))
+                    a.xaxis.set_minor_formatter(NullFormatter())
+        if coloured:
             handles, names = axs[0][0].get_legend_handles_labels()
             seen = dict(zip(names, handles))
             fig.legend(list(seen.values()), list(seen), loc='upper right', fontsize=8)
@@ -204,6 +208,19 @@ def plot_sweep(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], path: Path) -
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.97))
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def _colour_groups(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]
+                   ) -> Callable[[Mapping[str, Any]], str]:
+    """What the scatter colours tell apart: the values of the non-numeric grid axes (e.g. the
+    control law); else the grid points when draws are spread over at most 10 of them; else
+    nothing (one colour)."""
+    cat = [a for a in spec.grid if not _numeric_axis(a, rows)]
+    if cat:
+        return lambda r: ', '.join(f'{a.name}={r.get(a.name)}' for a in cat)
+    if spec.random and 1 < spec.n_points() <= 10:
+        return lambda r: point_label(spec, r)
+    return lambda r: ''
 
 
 def _edges(v: Sequence[float]) -> Any:
