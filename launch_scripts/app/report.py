@@ -7,12 +7,22 @@ Summary figures (all SI):
   1 s) after it was enabled; ``force_error_rms_filtered`` after a zero-phase 5 Hz low-pass (the
   spindle-rate vibration removed).
 - ``overshoot`` [1]: (max low-passed force − reference) / reference while force control is on.
+- ``step_overshoot`` [1]: the largest excursion of the low-passed force beyond the reference on
+  the side away from the force at enable, relative to the reference: the overshoot of the
+  enable step response (``overshoot`` also counts a force that starts above the reference).
 - ``settling_time`` [s]: from force-control enable until the low-passed force stays within
   ±5 % of the reference (until force control is switched off).
-- ``plunge_depth_mean``, ``plunge_depth_std`` [m] over the weld phase.
+- ``plunge_depth_mean``, ``plunge_depth_std`` [m] over the weld phase (its longest stretch,
+  when the phase detector enters it more than once).
 - ``lateral_deviation_max``, ``vertical_deviation_max`` [m]: actual TCP (``/tcp_pose``) vs the
   programmed path (``/tcp_pose_programmed``) over the weld phase; lateral is horizontal and
   perpendicular to the direction of travel, vertical along world z.
+- ``weld_axial_force``, ``weld_traverse_force`` [N], ``weld_spindle_torque`` [N·m],
+  ``weld_plunge_depth`` [m]: the steady weld, means over the second half of the programmed
+  weld travel (where the programmed path moves horizontally at more than half its top speed
+  with the tool in the material): the axial force −F_z of ``/fsw/wrench``, the traverse force
+  (its in-plane part against the direction of travel, in world), the magnitude of the torque
+  about the spindle axis z_T, and the plunge depth.
 - ``real_time_factor`` [1]: given by the runner (sim time / wall time).
 
 Pure module (rosbags, numpy, scipy, matplotlib): no rclpy.
@@ -52,12 +62,17 @@ def load_run(bag: Path) -> dict[str, Any]:
 
     run: dict[str, Any] = {}
     run['force'] = series('/fsw/wrench', lambda m: -m.wrench.force.z)
+    run['wrench'] = series('/fsw/wrench', lambda m: [
+        m.wrench.force.x, m.wrench.force.y, m.wrench.force.z, m.wrench.torque.x,
+        m.wrench.torque.y, m.wrench.torque.z])
     run['force_measured'] = series('/ft_sensor/wrench', lambda m: -m.wrench.force.z)
     run['reference'] = series('/fsw/force_reference', lambda m: m.data, stamped=False)
     run['depth'] = series('/fsw/plunge_depth', lambda m: m.data, stamped=False)
     run['correction'] = series('/rsi/correction', lambda m: m.vector.z)
     run['pose'] = series('/tcp_pose', lambda m: [m.pose.position.x, m.pose.position.y,
                                                  m.pose.position.z])
+    run['orientation'] = series('/tcp_pose', lambda m: [
+        m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w])
     run['programmed'] = series('/tcp_pose_programmed', lambda m: [
         m.pose.position.x, m.pose.position.y, m.pose.position.z])
     run['torque'] = series('/joint_states', lambda m: list(m.effort))
@@ -74,13 +89,22 @@ def load_run(bag: Path) -> dict[str, Any]:
 
 
 def _window(run: dict[str, Any], phase: str) -> tuple[float, float]:
-    """[start, end) of the first occurrence of ``phase`` (empty window if absent)."""
+    """[start, end) of the longest occurrence of ``phase`` (empty window if absent).
+
+    The process's phase detector can enter a phase more than once: a weld program that stops
+    between two travel motions drops back to ``dwell`` in between, and a soft robot's sway
+    during the plunge can look like travel for a moment. The longest stretch is the one meant.
+    """
     phases = run['phases']
+    best = (np.inf, np.inf)
+    end_of_run = run['force'][0][-1] if run['force'][0].size else np.inf
     for i, (t, name) in enumerate(phases):
         if name == phase:
             end = phases[i + 1][0] if i + 1 < len(phases) else np.inf
-            return t, end
-    return np.inf, np.inf
+            if not np.isfinite(best[0]) or (min(end, end_of_run) - t
+                                            > min(best[1], end_of_run) - best[0]):
+                best = (t, end)
+    return best
 
 
 def _reference_at(run: dict[str, Any], t: Array) -> Array:
@@ -118,11 +142,13 @@ def summarize(run: dict[str, Any], *, real_time_factor: float | None = None) -> 
     ref = _reference_at(run, tf)
     fl = _lowpass(tf, f) if tf.size else f
     t_on, t_off = _control_window(run)
-    out['overshoot'] = out['settling_time'] = None
+    out['overshoot'] = out['settling_time'] = out['step_overshoot'] = None
     ctrl = (tf >= t_on) & (tf < t_off) & np.isfinite(ref)
     if ctrl.any():
         r_final = float(np.median(ref[ctrl]))
         out['overshoot'] = float(max(0.0, (np.max(fl[ctrl]) - r_final) / r_final))
+        side = 1.0 if r_final >= float(fl[ctrl][0]) else -1.0
+        out['step_overshoot'] = float(max(0.0, np.max(side * (fl[ctrl] - r_final)) / r_final))
         outside = np.abs(fl[ctrl] - r_final) > 0.05 * r_final
         if not outside.any():
             out['settling_time'] = 0.0
@@ -151,7 +177,54 @@ def summarize(run: dict[str, Any], *, real_time_factor: float | None = None) -> 
     out['lateral_deviation_rms'] = float(np.sqrt(np.mean(lat ** 2))) if lat.size else None
     out['vertical_deviation_max'] = float(np.max(np.abs(vert))) if vert.size else None
     out['vertical_deviation_rms'] = float(np.sqrt(np.mean(vert ** 2))) if vert.size else None
+    out.update(weld_loads(run))
     out['duration'] = float(tf[-1] - tf[0]) if tf.size > 1 else 0.0
+    return out
+
+
+def _rotate(quat: Array, v: Array) -> Array:
+    """``R(quat) v`` row by row; ``quat`` (N, 4) as x, y, z, w (unit), ``v`` (N, 3)."""
+    u, w = quat[:, :3], quat[:, 3:4]
+    t = 2.0 * np.cross(u, v)
+    return np.asarray(v + w * t + np.cross(u, t), dtype=np.float64)
+
+
+def weld_loads(run: dict[str, Any]) -> dict[str, float | None]:
+    """The ``weld_*`` figures: means over the steady weld, the second half (in time) of the
+    samples at which the programmed path travels horizontally at more than half its top speed
+    with the tool in the material (plunge depth > 0). The program, not the process's phase
+    detector, says where the weld is: a stop between two weld motions or a retract-like
+    withdrawal does not cut it short."""
+    keys = ('weld_axial_force', 'weld_traverse_force', 'weld_spindle_torque',
+            'weld_plunge_depth')
+    out: dict[str, float | None] = dict.fromkeys(keys)
+    tw, W = run['wrench']
+    tq, q = run['programmed']
+    td, d = run['depth']
+    if tw.size == 0 or tq.size < 2 or td.size == 0:
+        return out
+    # Horizontal tangent of the programmed path at the wrench samples [m/s].
+    v = np.column_stack([np.interp(tw, tq, np.gradient(q[:, i], tq)) for i in range(2)])
+    speed = np.linalg.norm(v, axis=1)
+    inside = np.interp(tw, td, d) > 0.0
+    top = float(np.max(speed[inside])) if inside.any() else 0.0
+    sel = inside & (speed > 0.5 * top) & (top > 1e-9)
+    if not sel.any():
+        return out
+    t = tw[sel]
+    sel &= tw >= t[0] + 0.5 * (t[-1] - t[0])
+    out['weld_axial_force'] = float(-np.mean(W[sel, 2]))
+    out['weld_spindle_torque'] = float(abs(np.mean(W[sel, 5])))
+    out['weld_plunge_depth'] = float(np.mean(np.interp(tw[sel], td, d)))
+    tp, quat = run['orientation']
+    if tp.size:
+        # F_W = R_WT F_T: the wrench on the tool in world; the traverse force is its in-plane
+        # part against the direction of travel.
+        Q = np.column_stack([np.interp(tw[sel], tp, quat[:, i]) for i in range(4)])
+        Q /= np.linalg.norm(Q, axis=1, keepdims=True)
+        F_W = _rotate(Q, W[sel, :3])
+        u = v[sel] / speed[sel, None]
+        out['weld_traverse_force'] = float(-np.mean(np.sum(F_W[:, :2] * u, axis=1)))
     return out
 
 

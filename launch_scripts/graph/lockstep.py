@@ -11,9 +11,9 @@ that returns removes one. One lockstep step is
    including those published by callbacks in reaction, has been processed by every in-graph
    subscriber.
 
-No sleeps: the step ends on explicit counts (docs/architecture.md §4). A message lost to a too-shallow
-QoS history shows up as a step that never completes; :meth:`LockstepRunner.step` then raises
-with the per-topic counts instead of hanging.
+No sleeps: the step ends on explicit counts (docs/architecture.md §4). A message lost to a
+too-shallow QoS history shows up as a step that never completes; :meth:`LockstepRunner.step`
+then raises with the per-topic counts instead of hanging.
 
 In live mode (one process per node) the counting costs two integer updates per message and is
 otherwise inert.
