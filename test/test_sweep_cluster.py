@@ -25,6 +25,8 @@ from launch_scripts.app import sweep
 from launch_scripts.app.sweep import read_results, TIMING_COLUMNS
 from launch_scripts.app.sweep_dask import run_sweep, start_client
 
+pytestmark = pytest.mark.slow
+
 BIN = Path(sys.executable).parent
 SPEC = {
     'name': 'cluster_test', 'scenario': 'short_weld', 'duration': 9.0, 'seed': 11,

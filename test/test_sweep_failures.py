@@ -24,6 +24,8 @@ import yaml
 from launch_scripts.app import sweep
 from launch_scripts.app.sweep_dask import run_sweep, start_client
 
+pytestmark = pytest.mark.slow
+
 BIN = Path(sys.executable).parent
 METRICS = ['sim_time', 'messages_published', 'duration']
 

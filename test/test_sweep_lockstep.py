@@ -3,10 +3,14 @@ discovery in a ROS domain of its own (two workers, four 1 s lockstep runs of sho
 
 from __future__ import annotations
 
+import pytest
+
 import os
 
 from launch_scripts.app import sweep
 from launch_scripts.app.sweep_dask import run_sweep, start_client
+
+pytestmark = pytest.mark.slow
 
 
 def _ros_env() -> tuple[str | None, str | None]:
