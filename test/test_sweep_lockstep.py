@@ -3,9 +3,9 @@ discovery in a ROS domain of its own (two workers, four 1 s lockstep runs of sho
 
 from __future__ import annotations
 
-import pytest
-
 import os
+
+import pytest
 
 from launch_scripts.app import sweep
 from launch_scripts.app.sweep_dask import run_sweep, start_client
