@@ -10,7 +10,7 @@ PY := $(VENV)/bin/python
 UV := $(VENV)/bin/uv
 SCENARIO ?= linear_weld
 
-# Network safety (ROS_NOTES.md): discovery stays on loopback unless the caller says otherwise.
+# Network safety (docs/architecture.md): discovery stays on loopback unless the caller says otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 

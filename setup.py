@@ -1,4 +1,4 @@
-"""ament_python package fsw_cell (one package at the repository root, DESIGN.md §1)."""
+"""ament_python package fsw_cell (one package at the repository root, docs/architecture.md §1)."""
 
 from glob import glob
 import os
@@ -8,8 +8,9 @@ from setuptools import find_packages, setup
 package_name = 'fsw_cell'
 here = os.path.dirname(os.path.abspath(__file__))
 
-# Executables of DESIGN.md §5: name -> module:function. An entry joins the install (and the
-# ros2-run layout test) as soon as its module exists.
+# The executables of the graph description (launch_scripts/graph/description.py; the ros2-run
+# layout test checks this table against it): name -> module:function. An entry joins the
+# install as soon as its module exists.
 EXECUTABLES = {
     'robot_plant': 'fsw_robot_sim.plant_node:main',
     'trajectory_generator': 'fsw_robot_sim.trajectory_node:main',

@@ -1,4 +1,5 @@
-"""Closed-loop acceptance figures of issue 6, designed RST vs naive PI, as JSON on stdout.
+"""Closed-loop acceptance figures of the force controller, designed RST vs naive PI, as JSON on
+stdout.
 
 Cases: ``nominal``, process stiffness ``x0.5`` and ``x2`` (nonlinear model, operating force
 kept, ``test_closed_loop.scaled_stiffness``), ``+1 cycle`` (one extra RSI cycle of correction

@@ -1,8 +1,8 @@
 """Replay timing of bag_player (live, one process) seen by a subscriber in another (JSON).
 
-DESIGN.md §8 target: median timing error < 0.5 ms against the bag's stamps. The error of message
-i is |(arrival_i - arrival_0) - (stamp_i - stamp_0) / rate|, arrival measured by a subscriber
-in this process (so it includes the transport and the callback), stamps from the bag.
+docs/architecture.md §8 target: median timing error < 0.5 ms against the bag's stamps. The error
+of message i is |(arrival_i - arrival_0) - (stamp_i - stamp_0) / rate|, arrival measured by a
+subscriber in this process (so it includes the transport and the callback), stamps from the bag.
 
 Usage: python bench/bench_player.py [--bag DIR] [--topic T] [--rate R]
 """

@@ -1,15 +1,15 @@
 """What rclpy itself costs per message, and the real-time factor it leaves a lockstep graph.
 
-(JSON on stdout.)
-DESIGN.md §8 asks the lockstep graph for >= 5x real time. A lockstep exchange period (4 ms of
-sim) publishes every 4 ms topic of DESIGN.md §3 once, each delivered to the bag recorder (raw)
-and to its in-graph consumer(s). This script measures, in one process with the EventsExecutor
-(the lockstep executor), the wall time of one publish of a ``sensor_msgs/JointState`` (as a
-message object, and as the CDR bytes the nodes publish) delivered to one deserialising and one
-raw subscription (the typical fan-out), and of a publish alone;
-then it runs the lockstep ``linear_weld`` graph for a few seconds to count messages published per
-exchange period. ``lockstep_floor_rtf`` = period / (messages per period x cost per message): the
-real-time factor the graph could not exceed even if every core took no time at all.
+(JSON on stdout.) docs/architecture.md §8 asks the lockstep graph for >= 5x real time. A
+lockstep exchange period (4 ms of sim) publishes every 4 ms topic of docs/architecture.md §3
+once, each delivered to the bag recorder (raw) and to its in-graph consumer(s). This script
+measures, in one process with the EventsExecutor (the lockstep executor), the wall time of one
+publish of a ``sensor_msgs/JointState`` (as a message object, and as the CDR bytes the nodes
+publish) delivered to one deserialising and one raw subscription (the typical fan-out), and of a
+publish alone; then it runs the lockstep ``linear_weld`` graph for a few seconds to count
+messages published per exchange period. ``lockstep_floor_rtf`` = period / (messages per period x
+cost per message): the real-time factor the graph could not exceed even if every core took no
+time at all.
 
 Usage: python bench/bench_rclpy_floor.py [--messages N] [--duration S]
 """

@@ -1,11 +1,11 @@
 # force_controller: runtime law, design specifications and the loop model's uncertainty box
-# (issue 6; thesis §5.3-5.5). ROS 2 params file: `--ros-args --params-file` this file.
+# (thesis §5.3-5.5). ROS 2 params file: `--ros-args --params-file` this file.
 # Each comment: description [unit] allowed range, source tag.
 force_controller:
   ros__parameters:
     # control law: designed RST, naive Ziegler-Nichols PI, admittance [] one of 'robust', 'pi', 'admittance' [thesis §5.2, §5.5]
     law: robust
-    # axial force reference until one is received [N] float [0, 20000] [N] [est: issue 6, 7 kN]
+    # axial force reference until one is received [N] float [0, 20000] [N] [est: the 7 kN reference of the weld scenarios]
     force_reference: 7000.0
     # ramp rate of the active force reference [N/s] float [1, 1e+09] [N/s] [est: 7 kN in 0.7 s]
     reference_rate: 10000.0
@@ -13,7 +13,7 @@ force_controller:
     correction_max: 0.005
     # correction rate limit [m/s] float [0, 1] [m/s] [est: KUKA RSI correction speed]
     correction_rate_max: 0.02
-    # axial force that triggers retract and a latched fault [N] float [0, 50000] [N] [est: robot tops out near 10 kN, THESIS.md]
+    # axial force that triggers retract and a latched fault [N] float [0, 50000] [N] [est: robot tops out near 10 kN, docs/parameters.md]
     force_limit: 12000.0
     # largest |force| a F/T sample may hold (beyond: a sensor glitch, dropped and counted; between force_limit and this the controller retracts and latches a fault) [N] float [1, 1e+09] [N] [est: 3x the range of a 32 kN heavy-duty F/T sensor]
     sensor_force_max: 100000.0
@@ -21,7 +21,7 @@ force_controller:
     retract_distance: 0.01
     # retract speed [m/s] float [0.0001, 1] [m/s] [est: 10 mm in 0.5 s]
     retract_speed: 0.02
-    # force samples missing before the stream is stale (correction held) [1] int [1, 1000] [1] [est: issue 6]
+    # force samples missing before the stream is stale (correction held) [1] int [1, 1000] [1] [est: 3 missing samples = 12 ms, the dead time of the loop]
     stale_cycles: 3
     # virtual mass of the admittance law [kg] float [0.001, 1e+09] [kg] [est: pole D/M = 50 rad/s]
     admittance_mass: 20000.0
@@ -49,13 +49,13 @@ force_controller:
     noise_frequency: 20.0
     # max of |U/N| * k_s above noise_frequency (noise -> correction) [dB] float [-80, 40] [dB] [est: noise enters the correction attenuated x2]
     noise_gain_max_db: -6.0
-    # gain margin at every corner [dB] float [0, 40] [dB] [thesis §5.5; issue 6]
+    # gain margin at every corner [dB] float [0, 40] [dB] [thesis §5.5]
     gain_margin_min_db: 6.0
-    # phase margin at every corner [deg] float [0, 90] [deg] [thesis §5.5; issue 6]
+    # phase margin at every corner [deg] float [0, 90] [deg] [thesis §5.5]
     phase_margin_min_deg: 45.0
     # modulus margin min |1 + L| at every corner [1] float [0, 1] [1] [lit: Landau 2006]
     modulus_margin_min: 0.5
-    # Monte Carlo draws over the uncertainty box [1] int [0, 100000] [1] [est: issue 6 asks >= 200]
+    # Monte Carlo draws over the uncertainty box [1] int [0, 100000] [1] [est: 200 draws bound the share of unstable draws to ~1.5 % at 95 %]
     monte_carlo_draws: 200
     # Monte Carlo seed [1] int [0, 2.14748e+09] [1] [est: reproducible]
     monte_carlo_seed: 6
@@ -71,11 +71,11 @@ force_controller:
     c_d_lo: 30000.0
     # process damping, upper corner [N*s/m] float [0, 1e+07] [N*s/m] [est: nominal x3]
     c_d_hi: 300000.0
-    # nominal robot TCP stiffness along the tool axis [N/m] float [100000, 1e+09] [N/m] [est: 1/(z_T J K^-1 J^T z_T) of robot_kr500_2mt.yaml at WELD_POSTURE_Q; 1-5 N/um THESIS.md]
+    # nominal robot TCP stiffness along the tool axis [N/m] float [100000, 1e+09] [N/m] [est: 1/(z_T J K^-1 J^T z_T) of robot_kr500_2mt.yaml at WELD_POSTURE_Q; 1-5 N/um docs/parameters.md]
     k_r: 3150000.0
-    # robot TCP stiffness, lower corner [N/m] float [100000, 1e+09] [N/m] [est: THESIS.md range]
+    # robot TCP stiffness, lower corner [N/m] float [100000, 1e+09] [N/m] [est: docs/parameters.md range]
     k_r_lo: 1000000.0
-    # robot TCP stiffness, upper corner [N/m] float [100000, 1e+09] [N/m] [est: THESIS.md range]
+    # robot TCP stiffness, upper corner [N/m] float [100000, 1e+09] [N/m] [est: docs/parameters.md range]
     k_r_hi: 5000000.0
     # nominal RSI/IPO dead time from correction to motion [s] float [0, 0.1] [s] [est: 2 RSI cycles, ROS task 1-3]
     delay: 0.008

@@ -48,7 +48,7 @@ fsw_process:
     pin_force_exponent: 1.5
     # stiffness k_c of the first shoulder contact (caps the shoulder branch of each model) [N/m] float [100000, 1e+10] [N/m] [est: shoulder footprint engages within ~0.1 mm]
     shoulder_contact_stiffness: 40000000.0
-    # static model axial force at the reference point [N] float [0, 50000] [N] [est: 7 kN reference, THESIS.md 5-10 kN]
+    # static model axial force at the reference point [N] float [0, 50000] [N] [est: 7 kN reference, docs/parameters.md 5-10 kN]
     static_force_ref: 7000.0
     # static model reference shoulder plunge [m] float [1e-05, 0.01] [m] [est: 0.2 mm shoulder plunge]
     static_shoulder_depth_ref: 0.0002
@@ -62,7 +62,7 @@ fsw_process:
     static_travel_floor: 0.0016666666666666668
     # linear model weld branch extrapolated to shoulder contact (F_L of F_L + k_p s) [N] float [0, 50000] [N] [est: 7 kN at 0.2 mm shoulder plunge]
     lin_force_shoulder_contact: 6300.0
-    # linear model stiffness k_p of the weld branch [N/m] float [0, 1e+09] [N/m] [est: THESIS.md a few kN/mm]
+    # linear model stiffness k_p of the weld branch [N/m] float [0, 1e+09] [N/m] [est: docs/parameters.md a few kN/mm]
     lin_stiffness: 3500000.0
     # linear model rate coefficient k_d [N*s/m] float [0, 1e+08] [N*s/m] [est: k_d/k_p ~ 30 ms viscoplastic lag]
     lin_damping: 100000.0
@@ -78,7 +78,7 @@ fsw_process:
     nl_damping: 100000.0
     # floor of the force as a fraction of its static part when the tool withdraws fast (material cannot pull) [1] float [0, 1] [1] [est: positive contact force]
     min_force_fraction: 0.1
-    # traverse force / axial force [1] float [0, 1] [1] [est: THESIS.md 10-20 %]
+    # traverse force / axial force [1] float [0, 1] [1] [est: docs/parameters.md 10-20 %]
     traverse_force_ratio: 0.15
     # lateral force / axial force (+ toward z_T x travel for positive spindle speed) [1] float [-1, 1] [1] [est: advancing-side force a few %]
     lateral_force_ratio: 0.05
@@ -104,7 +104,7 @@ fsw_process:
     cold_hardening: 0.4
     # force vibration and noise on [] bool any value [thesis §5.7]
     vibration_enabled: true
-    # relative amplitude of the force oscillation at 1, 2, 3... x spindle frequency [1] float[] [0, 0.5] [1] [est: THESIS.md a few % of Fz]
+    # relative amplitude of the force oscillation at 1, 2, 3... x spindle frequency [1] float[] [0, 0.5] [1] [est: docs/parameters.md a few % of Fz]
     vibration_harmonics: [0.03, 0.01, 0.005]
     # band-limited force noise RMS relative to the force [1] float [0, 0.5] [1] [est: Longhurst et al. 2010 std ~40-130 N]
     noise_rms: 0.01
@@ -114,7 +114,7 @@ fsw_process:
     noise_components: 16
     # noise seed [1] int [0, 2.14748e+09] [1] [est: reproducible]
     seed: 5
-    # robot compliance along the tool axis used to correct the nominal plunge depth (1 / 2 N/um) [m/N] float [0, 0.0001] [m/N] [est: THESIS.md 1-5 N/um]
+    # robot compliance along the tool axis used to correct the nominal plunge depth (1 / 2 N/um) [m/N] float [0, 0.0001] [m/N] [est: docs/parameters.md 1-5 N/um]
     compliance: 5.0e-07
     # travel speed above which the tool welds (back to dwell below half of it) [m/s] float [1e-06, 0.1] [m/s] [est: 30 % of 500 mm/min, above robot vibration]
     phase_traverse_speed: 0.0025

@@ -2,7 +2,7 @@
 # Keys: fsw_robot_sim.description.RobotParams (description), fsw_robot_sim.plant.PlantParams
 # (servo, integration, F/T sensor) and PlantNodeParams (pacing). MDH = modified
 # Denavit-Hartenberg (Khalil-Kleinfinger); joint order a1..a6; SI units. Each value:
-# description [unit] allowed range, source tag. Estimated values satisfy the THESIS.md
+# description [unit] allowed range, source tag. Estimated values satisfy the docs/parameters.md
 # constraints; test/test_robot_description.py recomputes and checks them.
 robot_plant:
   ros__parameters:
@@ -30,17 +30,17 @@ robot_plant:
     tool_xyz: [0.0, 0.0, 0.45]
     # tool A-B-C in ft_sensor [rad] float[] [-3.14159, 3.14159] 3 elements [rad] [est: spindle axis along flange z]
     tool_abc: [0.0, 0.0, 0.0]
-    # mass of links 1..6 [kg] float[] [0, 5000] 6 elements [kg] [est: 2.3-2.4 t robot, THESIS.md]
+    # mass of links 1..6 [kg] float[] [0, 5000] 6 elements [kg] [est: 2.3-2.4 t robot, docs/parameters.md]
     link_mass: [700.0, 450.0, 380.0, 110.0, 55.0, 10.0]
     # COM of link j in MDH frame j (6 x [x, y, z]) [m] float[] [-3, 3] 18 elements [m] [est: link shapes]
     link_com: [0.25, 0.0, -0.35, 0.55, 0.0, 0.08, 0.06, 0.2, 0.0, 0.0, 0.0, -0.5, 0.0, 0.1, 0.0, 0.0, 0.0, 0.26]
     # inertia of link j about its COM in frame j axes (6 x [Ixx, Iyy, Izz, Ixy, Ixz, Iyz]) [kg*m^2] float[] [-1000, 1000] 36 elements [kg*m^2] [est: box/cylinder approximations of the links]
     link_inertia: [84.6, 95.7, 105.6, 0.0, 0.0, 0.0, 10.6, 89.0, 90.4, 0.0, 0.0, 0.0, 23.4, 15.8, 23.4, 0.0, 0.0, 0.0, 6.49, 6.49, 1.24, 0.0, 0.0, 0.0, 0.825, 0.825, 0.825, 0.0, 0.0, 0.0, 0.038, 0.038, 0.072, 0.0, 0.0, 0.0]
-    # mass of the fixed base (in the total mass only) [kg] float [0, 5000] [kg] [est: 2.3-2.4 t robot, THESIS.md]
+    # mass of the fixed base (in the total mass only) [kg] float [0, 5000] [kg] [est: 2.3-2.4 t robot, docs/parameters.md]
     base_mass: 660.0
     # F/T sensor mass (point mass at sensor_xyz / 2) [kg] float [0, 100] [kg] [est: heavy-duty F/T sensor with adapter plates]
     sensor_mass: 12.0
-    # spindle head + tool mass (attached to link 6) [kg] float [0, 500] [kg] [est: 300-500 kg, THESIS.md]
+    # spindle head + tool mass (attached to link 6) [kg] float [0, 500] [kg] [est: 300-500 kg, docs/parameters.md]
     payload_mass: 380.0
     # payload COM in flange frame [m] float[] [-2, 2] 3 elements [m] [est: spindle motor above the tool]
     payload_com: [0.0, 0.0, 0.25]
@@ -54,15 +54,15 @@ robot_plant:
     v_max: [1.1868238913561442, 0.9773843811168246, 0.9773843811168246, 1.0471975511965976, 1.0471975511965976, 1.2566370614359172]
     # joint acceleration limit (trajectory planning) [rad/s^2] float[] [0, 50] 6 elements [rad/s^2] [est: heavy robot, ~0.7 s to full speed]
     a_max: [1.0, 1.0, 1.0, 2.0, 2.0, 3.0]
-    # gear ratio N (motor angle / joint angle) [1] float[] [1, 1000] 6 elements [1] [est: 100-250, THESIS.md]
+    # gear ratio N (motor angle / joint angle) [1] float[] [1, 1000] 6 elements [1] [est: 100-250, docs/parameters.md]
     gear_ratio: [230.0, 230.0, 200.0, 150.0, 150.0, 100.0]
-    # motor rotor inertia J_m (reflected N^2 J_m) [kg*m^2] float[] [0, 1] 6 elements [kg*m^2] [est: reflected ~ link inertia on A1-A3, THESIS.md]
+    # motor rotor inertia J_m (reflected N^2 J_m) [kg*m^2] float[] [0, 1] 6 elements [kg*m^2] [est: reflected ~ link inertia on A1-A3, docs/parameters.md]
     rotor_inertia: [0.04, 0.032, 0.022, 0.0015, 0.0015, 0.001]
-    # joint (gearbox) stiffness K [N*m/rad] float[] [1000, 1e+12] 6 elements [N*m/rad] [est: 1e6-1e7 / 1e5-1e6, tuned for TCP stiffness and 8-20 Hz, THESIS.md]
+    # joint (gearbox) stiffness K [N*m/rad] float[] [1000, 1e+12] 6 elements [N*m/rad] [est: 1e6-1e7 / 1e5-1e6, tuned for TCP stiffness and 8-20 Hz, docs/parameters.md]
     joint_stiffness: [10000000.0, 8000000.0, 6000000.0, 800000.0, 600000.0, 400000.0]
     # joint (gearbox) damping D [N*m*s/rad] float[] [0, 1e+07] 6 elements [N*m*s/rad] [est: 3 % of critical at the joint mode]
     joint_damping: [10000.0, 7500.0, 4500.0, 450.0, 500.0, 120.0]
-    # Coulomb friction (motor side, link units) [N*m] float[] [0, 100000] 6 elements [N*m] [est: 3 % of tau_motor_max, THESIS.md]
+    # Coulomb friction (motor side, link units) [N*m] float[] [0, 100000] 6 elements [N*m] [est: 3 % of tau_motor_max, docs/parameters.md]
     coulomb: [1200.0, 1350.0, 750.0, 120.0, 120.0, 60.0]
     # viscous friction (motor side, link units) [N*m*s/rad] float[] [0, 1e+06] 6 elements [N*m*s/rad] [lit: Abba & Sardain 2003, Coulomb + viscous; est values]
     viscous: [2000.0, 2000.0, 1200.0, 100.0, 100.0, 50.0]
@@ -120,9 +120,9 @@ robot_plant:
     # largest process torque accepted on /fsw/wrench [N*m] float [1, 1e+09] [N*m] [est: 100x the 20-60 N*m spindle torque]
     input_torque_max: 10000.0
     # --- node (PlantNodeParams) ---
-    # true: advance() is called by the lockstep harness; false: a wall-clock timer paces advance() [] bool any value [est: DESIGN.md §4]
+    # true: advance() is called by the lockstep harness; false: a wall-clock timer paces advance() [] bool any value [est: docs/architecture.md §4]
     lockstep: true
-    # live mode: sim seconds per wall second [1] float [0.001, 1000] [1] [est: DESIGN.md §4]
+    # live mode: sim seconds per wall second [1] float [0.001, 1000] [1] [est: docs/architecture.md §4]
     real_time_factor: 1.0
     # live mode: publish t = 0 and start the clock once every output topic has this many matched subscriptions [1] int [0, 100] [est: nothing published before discovery is lost]
     wait_for_subscribers: 0

@@ -4,9 +4,9 @@
 # every RSI cycle (KUKA IPO_FAST); set rsi_period: 0.012 for the standard 12 ms cycle.
 trajectory_generator:
   ros__parameters:
-    # interpolation (IPO) cycle [s] float [0.001, 0.1] [s] [lit: KUKA KRC IPO cycle 12 ms, THESIS.md]
+    # interpolation (IPO) cycle [s] float [0.001, 0.1] [s] [lit: KUKA KRC IPO cycle 12 ms, docs/parameters.md]
     ipo_period: 0.012
-    # RSI correction cycle; < ipo_period gives IPO_FAST setpoints [s] float [0.001, 0.1] [s] [lit: KUKA RSI IPO_FAST 4 ms, THESIS.md]
+    # RSI correction cycle; < ipo_period gives IPO_FAST setpoints [s] float [0.001, 0.1] [s] [lit: KUKA RSI IPO_FAST 4 ms, docs/parameters.md]
     rsi_period: 0.004
     # bound of the RSI correction per tool axis [x, y, z] [m] float[] [0, 0.1] 3 elements [m] [est: z covers 1.4-7 mm deflection + 3 mm plate variation; x, y small]
     correction_max: [0.005, 0.005, 0.015]
@@ -36,7 +36,7 @@ trajectory_generator:
     allow_weld_slowdown: false
     # sampling step of the FOURIER limit check [s] float [0.0001, 0.1] [s] [est: 50 samples per 0.1 s]
     fourier_check_dt: 0.002
-    # extra dead time of the RSI correction in command cycles (FIFO of received corrections; 0 = none) [1] int [0, 5] [1] [est: robustness test of one extra RSI cycle, issue 6]
+    # extra dead time of the RSI correction in command cycles (FIFO of received corrections; 0 = none) [1] int [0, 5] [1] [est: robustness test of one extra RSI cycle]
     correction_delay_cycles: 0
     # bound of the deflection compensation per tool axis [x, y] [m] float[] [0, 0.05] 2 elements [m] [est: 2.7x the largest in-plane deflection of the weld posture (1.5 mm gravity sag), below the RSI x-y bound]
     compensation_max: [0.004, 0.004]

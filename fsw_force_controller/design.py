@@ -87,13 +87,15 @@ class DesignSpec:
                                      'above noise_frequency (noise -> correction)',
                                      source='[est: noise enters the correction attenuated x2]')
     gain_margin_min_db: float = param(6.0, unit='dB', lo=0.0, hi=40.0, desc='gain margin at '
-                                      'every corner', source='[thesis §5.5; issue 6]')
+                                      'every corner', source='[thesis §5.5]')
     phase_margin_min_deg: float = param(45.0, unit='deg', lo=0.0, hi=90.0, desc='phase margin at'
-                                        ' every corner', source='[thesis §5.5; issue 6]')
+                                        ' every corner', source='[thesis §5.5]')
     modulus_margin_min: float = param(0.5, unit='1', lo=0.0, hi=1.0, desc='modulus margin min '
                                       '|1 + L| at every corner', source='[lit: Landau 2006]')
     monte_carlo_draws: int = param(200, unit='1', lo=0, hi=100000, desc='Monte Carlo draws over '
-                                   'the uncertainty box', source='[est: issue 6 asks >= 200]')
+                                   'the uncertainty box',
+                                   source='[est: 200 draws bound the share of unstable draws '
+                                   'to ~1.5 % at 95 %]')
     monte_carlo_seed: int = param(6, unit='1', lo=0, hi=2**31 - 1, desc='Monte Carlo seed',
                                   source='[est: reproducible]')
 

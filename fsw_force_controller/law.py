@@ -39,7 +39,7 @@ class ControllerParams:
                      source='[thesis §5.2, §5.5]')
     force_reference: float = param(7000.0, unit='N', lo=0.0, hi=20000.0, desc='axial force '
                                    'reference until one is received',
-                                   source='[est: issue 6, 7 kN]')
+                                   source='[est: the 7 kN reference of the weld scenarios]')
     reference_rate: float = param(10000.0, unit='N/s', lo=1.0, hi=1.0e9, desc='ramp rate of the '
                                   'active force reference', source='[est: 7 kN in 0.7 s]')
     correction_max: float = param(0.005, unit='m', lo=0.0, hi=0.1, desc='|correction| limit',
@@ -48,7 +48,7 @@ class ControllerParams:
                                        'limit', source='[est: KUKA RSI correction speed]')
     force_limit: float = param(12000.0, unit='N', lo=0.0, hi=50000.0, desc='axial force that '
                                'triggers retract and a latched fault', source='[est: robot tops '
-                               'out near 10 kN, THESIS.md]')
+                               'out near 10 kN, docs/parameters.md]')
     sensor_force_max: float = param(1.0e5, unit='N', lo=1.0, hi=1.0e9,
                                     desc='largest |force| a F/T sample may hold (beyond: a '
                                     'sensor glitch, dropped and counted; between force_limit '
@@ -60,7 +60,9 @@ class ControllerParams:
     retract_speed: float = param(0.02, unit='m/s', lo=1.0e-4, hi=1.0, desc='retract speed',
                                  source='[est: 10 mm in 0.5 s]')
     stale_cycles: int = param(3, unit='1', lo=1, hi=1000, desc='force samples missing before '
-                              'the stream is stale (correction held)', source='[est: issue 6]')
+                              'the stream is stale (correction held)',
+                              source='[est: 3 missing samples = 12 ms, the dead time of the '
+                              'loop]')
     admittance_mass: float = param(2.0e4, unit='kg', lo=1.0e-3, hi=1.0e9, desc='virtual mass of '
                                    'the admittance law', source='[est: pole D/M = 50 rad/s]')
     admittance_damping: float = param(1.0e6, unit='N*s/m', lo=1.0, hi=1.0e9, desc='virtual '

@@ -61,11 +61,11 @@ class LoopParams:
                           'corner', source='[est: nominal x3]')
     k_r: float = param(3.15e6, unit='N/m', lo=1.0e5, hi=1.0e9, desc='nominal robot TCP '
                        'stiffness along the tool axis', source='[est: 1/(z_T J K^-1 J^T z_T) of '
-                       'robot_kr500_2mt.yaml at WELD_POSTURE_Q; 1-5 N/um THESIS.md]')
+                       'robot_kr500_2mt.yaml at WELD_POSTURE_Q; 1-5 N/um docs/parameters.md]')
     k_r_lo: float = param(1.0e6, unit='N/m', lo=1.0e5, hi=1.0e9, desc='robot TCP stiffness, lower '
-                          'corner', source='[est: THESIS.md range]')
+                          'corner', source='[est: docs/parameters.md range]')
     k_r_hi: float = param(5.0e6, unit='N/m', lo=1.0e5, hi=1.0e9, desc='robot TCP stiffness, upper '
-                          'corner', source='[est: THESIS.md range]')
+                          'corner', source='[est: docs/parameters.md range]')
     delay: float = param(0.008, unit='s', lo=0.0, hi=0.1, desc='nominal RSI/IPO dead time from '
                          'correction to motion', source='[est: 2 RSI cycles, ROS task 1-3]')
     delay_lo: float = param(0.004, unit='s', lo=0.0, hi=0.1, desc='dead time, lower corner',

@@ -3,11 +3,11 @@
 Frame letters (CONTRIBUTING.md): W world, T tool (TCP at the pin tip, +z along the spindle axis
 pointing out of the tool into the workpiece), P workpiece (plate top surface, +z up).
 
-Numbers the thesis body would give were not available (THESIS.md); every default carries its
-source tag and satisfies the THESIS.md process constraints: 5-10 kN axial force at 1500 rpm and
-500 mm/min with full shoulder contact, a few kN/mm local stiffness, traverse force 10-20 % of the
-axial force, spindle torque 20-60 N·m, force oscillation at the spindle frequency of a few %.
-"""
+Numbers the thesis body would give were not available (docs/parameters.md); every default
+carries its source tag and satisfies the docs/parameters.md process constraints: 5-10 kN axial
+force at 1500 rpm and 500 mm/min with full shoulder contact, a few kN/mm local stiffness,
+traverse force 10-20 % of the axial force, spindle torque 20-60 N·m, force oscillation at the
+spindle frequency of a few %."""
 
 from __future__ import annotations
 
@@ -105,7 +105,7 @@ class ProcessParams:
     # S = (w/w_ref)^b ((v^2 + v0^2)/(v_ref^2 + v0^2))^(g/2), s = d - L
     static_force_ref: float = param(7000.0, unit='N', lo=0.0, hi=50000.0,
                                     desc='static model axial force at the reference point',
-                                    source='[est: 7 kN reference, THESIS.md 5-10 kN]')
+                                    source='[est: 7 kN reference, docs/parameters.md 5-10 kN]')
     static_shoulder_depth_ref: float = param(2.0e-4, unit='m', lo=1.0e-5, hi=0.01,
                                              desc='static model reference shoulder plunge',
                                              source='[est: 0.2 mm shoulder plunge]')
@@ -129,7 +129,7 @@ class ProcessParams:
                                               source='[est: 7 kN at 0.2 mm shoulder plunge]')
     lin_stiffness: float = param(3.5e6, unit='N/m', lo=0.0, hi=1.0e9,
                                  desc='linear model stiffness k_p of the weld branch',
-                                 source='[est: THESIS.md a few kN/mm]')
+                                 source='[est: docs/parameters.md a few kN/mm]')
     lin_damping: float = param(1.0e5, unit='N*s/m', lo=0.0, hi=1.0e8,
                                desc='linear model rate coefficient k_d',
                                source='[est: k_d/k_p ~ 30 ms viscoplastic lag]')
@@ -157,7 +157,7 @@ class ProcessParams:
     # --- other wrench components ---
     traverse_force_ratio: float = param(0.15, unit='1', lo=0.0, hi=1.0,
                                         desc='traverse force / axial force',
-                                        source='[est: THESIS.md 10-20 %]')
+                                        source='[est: docs/parameters.md 10-20 %]')
     lateral_force_ratio: float = param(0.05, unit='1', lo=-1.0, hi=1.0,
                                        desc='lateral force / axial force (+ toward z_T x travel '
                                        'for positive spindle speed)',
@@ -200,7 +200,7 @@ class ProcessParams:
     vibration_harmonics: tuple[float, ...] = param(
         (0.03, 0.01, 0.005), unit='1', lo=0.0, hi=0.5, size=-1,
         desc='relative amplitude of the force oscillation at 1, 2, 3... x spindle frequency',
-        source='[est: THESIS.md a few % of Fz]')
+        source='[est: docs/parameters.md a few % of Fz]')
     noise_rms: float = param(0.01, unit='1', lo=0.0, hi=0.5,
                              desc='band-limited force noise RMS relative to the force',
                              source='[est: Longhurst et al. 2010 std ~40-130 N]')
@@ -216,7 +216,7 @@ class ProcessParams:
     compliance: float = param(5.0e-7, unit='m/N', lo=0.0, hi=1.0e-4,
                               desc='robot compliance along the tool axis used to correct the '
                               'nominal plunge depth (1 / 2 N/um)',
-                              source='[est: THESIS.md 1-5 N/um]')
+                              source='[est: docs/parameters.md 1-5 N/um]')
     phase_traverse_speed: float = param(2.5e-3, unit='m/s', lo=1.0e-6, hi=0.1,
                                         desc='travel speed above which the tool welds (back '
                                         'to dwell below half of it)',

@@ -1,4 +1,4 @@
-"""Process phases detected from the motion (DESIGN.md §3 ``/fsw/phase``).
+"""Process phases detected from the motion (docs/architecture.md §3 ``/fsw/phase``).
 
 ``approach`` → ``plunge`` (first contact: pin, then shoulder) → ``dwell`` (shoulder in contact,
 plunge rate below ``phase_axial_speed``) → ``weld`` (travel speed above

@@ -99,7 +99,7 @@ class RobotParams:
                                      '[est: spindle axis along flange z]', -math.pi, math.pi)
     link_mass: tuple[float, ...] = _f((700.0, 450.0, 380.0, 110.0, 55.0, 10.0), 'kg',
                                       'mass of links 1..6',
-                                      '[est: 2.3-2.4 t robot, THESIS.md]', 0.0, 5000.0)
+                                      '[est: 2.3-2.4 t robot, docs/parameters.md]', 0.0, 5000.0)
     link_com: tuple[float, ...] = _f(
         (0.25, 0.0, -0.35, 0.55, 0.0, 0.08, 0.06, 0.2, 0.0,
          0.0, 0.0, -0.5, 0.0, 0.1, 0.0, 0.0, 0.0, 0.26),
@@ -114,11 +114,11 @@ class RobotParams:
         'kg*m^2', 'inertia of link j about its COM in frame j axes (6 x [Ixx, Iyy, Izz, Ixy, '
         'Ixz, Iyz])', '[est: box/cylinder approximations of the links]', -1000.0, 1000.0)
     base_mass: float = _f(660.0, 'kg', 'mass of the fixed base (in the total mass only)',
-                          '[est: 2.3-2.4 t robot, THESIS.md]', 0.0, 5000.0)
+                          '[est: 2.3-2.4 t robot, docs/parameters.md]', 0.0, 5000.0)
     sensor_mass: float = _f(12.0, 'kg', 'F/T sensor mass (point mass at sensor_xyz / 2)',
                             '[est: heavy-duty F/T sensor with adapter plates]', 0.0, 100.0)
     payload_mass: float = _f(380.0, 'kg', 'spindle head + tool mass (attached to link 6)',
-                             '[est: 300-500 kg, THESIS.md]', 0.0, 500.0)
+                             '[est: 300-500 kg, docs/parameters.md]', 0.0, 500.0)
     payload_com: tuple[float, ...] = _f((0.0, 0.0, 0.25), 'm', 'payload COM in flange frame',
                                         '[est: spindle motor above the tool]', -2.0, 2.0)
     payload_inertia: tuple[float, ...] = _f(
@@ -139,22 +139,23 @@ class RobotParams:
                                   '[est: heavy robot, ~0.7 s to full speed]', 0.0, 50.0)
     gear_ratio: tuple[float, ...] = _f((230.0, 230.0, 200.0, 150.0, 150.0, 100.0), '1',
                                        'gear ratio N (motor angle / joint angle)',
-                                       '[est: 100-250, THESIS.md]', 1.0, 1000.0)
+                                       '[est: 100-250, docs/parameters.md]', 1.0, 1000.0)
     rotor_inertia: tuple[float, ...] = _f((0.04, 0.032, 0.022, 0.0015, 0.0015, 0.001),
                                           'kg*m^2', 'motor rotor inertia J_m (reflected N^2 J_m)',
-                                          '[est: reflected ~ link inertia on A1-A3, THESIS.md]',
+                                          '[est: reflected ~ link inertia on A1-A3, '
+                                          'docs/parameters.md]',
                                           0.0, 1.0)
     joint_stiffness: tuple[float, ...] = _f((1.0e7, 8.0e6, 6.0e6, 8.0e5, 6.0e5, 4.0e5),
                                             'N*m/rad', 'joint (gearbox) stiffness K',
                                             '[est: 1e6-1e7 / 1e5-1e6, tuned for TCP stiffness '
-                                            'and 8-20 Hz, THESIS.md]', 1.0e3, 1.0e12)
+                                            'and 8-20 Hz, docs/parameters.md]', 1.0e3, 1.0e12)
     joint_damping: tuple[float, ...] = _f((10000.0, 7500.0, 4500.0, 450.0, 500.0, 120.0),
                                           'N*m*s/rad', 'joint (gearbox) damping D',
                                           '[est: 3 % of critical at the joint mode]',
                                           0.0, 1.0e7)
     coulomb: tuple[float, ...] = _f((1200.0, 1350.0, 750.0, 120.0, 120.0, 60.0), 'N*m',
                                     'Coulomb friction (motor side, link units)',
-                                    '[est: 3 % of tau_motor_max, THESIS.md]', 0.0, 1.0e5)
+                                    '[est: 3 % of tau_motor_max, docs/parameters.md]', 0.0, 1.0e5)
     viscous: tuple[float, ...] = _f((2000.0, 2000.0, 1200.0, 100.0, 100.0, 50.0),
                                     'N*m*s/rad', 'viscous friction (motor side, link units)',
                                     '[lit: Abba & Sardain 2003, Coulomb + viscous; est values]',

@@ -159,10 +159,10 @@ class PlantNodeParams:
 
     lockstep: bool = param(True, unit='', desc='true: advance() is called by the lockstep '
                            'harness; false: a wall-clock timer paces advance()',
-                           source='[est: DESIGN.md §4]')
+                           source='[est: docs/architecture.md §4]')
     real_time_factor: float = param(1.0, unit='1', lo=1.0e-3, hi=1000.0,
                                     desc='live mode: sim seconds per wall second',
-                                    source='[est: DESIGN.md §4]')
+                                    source='[est: docs/architecture.md §4]')
     stop_at: float = param(0.0, unit='s', lo=0.0, hi=1.0e6,
                            desc='live mode: stop advancing at this sim time (0: never), so a '
                            'run ends exactly there and the graph goes quiet before shutdown',

@@ -79,10 +79,10 @@ class TrajectoryParams:
 
     ipo_period: float = param(0.012, unit='s', lo=0.001, hi=0.1,
                               desc='interpolation (IPO) cycle',
-                              source='[lit: KUKA KRC IPO cycle 12 ms, THESIS.md]')
+                              source='[lit: KUKA KRC IPO cycle 12 ms, docs/parameters.md]')
     rsi_period: float = param(0.004, unit='s', lo=0.001, hi=0.1,
                               desc='RSI correction cycle; < ipo_period gives IPO_FAST setpoints',
-                              source='[lit: KUKA RSI IPO_FAST 4 ms, THESIS.md]')
+                              source='[lit: KUKA RSI IPO_FAST 4 ms, docs/parameters.md]')
     correction_max: tuple[float, ...] = param(
         (0.005, 0.005, 0.015), unit='m', lo=0.0, hi=0.1,
         desc='bound of the RSI correction per tool axis [x, y, z]',
@@ -133,8 +133,8 @@ class TrajectoryParams:
     correction_delay_cycles: int = param(0, unit='1', lo=0, hi=5,
                                          desc='extra dead time of the RSI correction in command '
                                          'cycles (FIFO of received corrections; 0 = none)',
-                                         source='[est: robustness test of one extra RSI cycle, '
-                                         'issue 6]')
+                                         source='[est: robustness test of one extra RSI '
+                                         'cycle]')
     compensation_max: tuple[float, ...] = param(
         (0.004, 0.004), unit='m', lo=0.0, hi=0.05,
         desc='bound of the deflection compensation per tool axis [x, y]',

@@ -353,7 +353,7 @@ def test_correction_delay_cycles_is_validated_with_its_range():
 
 def test_short_disturbance_scenario_has_the_1_mm_step_40_mm_into_a_100_mm_weld():
     sc = resolve('short_disturbance')
-    proc = build(ProcessParams, sc.params['fsw_process'])
+    proc = sc.build('fsw_process')[0]
     assert proc.profile_feature_start == (STEP_S,) and proc.profile_feature_height == (STEP_H,)
     assert proc.profile_feature_length == (0.0,)
     assert proc.profile_origin_xy == (1.80, WELD_START_Y)
@@ -372,7 +372,7 @@ def weld():
             for law in ('robust', 'pi')}
 
 
-# Finding (issue 6 report): with the surface evaluated at the tool axis only, the tool-plate
+# Finding: with the surface evaluated at the tool axis only, the tool-plate
 # contact bounced at ~60 Hz at the sharp 1 mm step edge (raw process force 0.3-13.5 kN) and the
 # F/T reading crossed the 12 kN force_limit. The process now takes the surface as the mean over
 # the 20 mm shoulder diameter (fsw_process.shoulder_averaged_surface, default on): the step is a
@@ -440,7 +440,7 @@ def test_one_mm_step_is_rejected_within_the_spec_with_the_default_force_limit(st
         assert m['disturbance_settling_time'] <= SPEC.disturbance_settling_time, (law, m)
 
 
-# Measured in closed loop (bench/bench_closed_loop.py; see the report of issue 6), nominal
+# Measured in closed loop (bench/bench_closed_loop.py), nominal
 # short_weld / short_disturbance with vibration on. The RST's regulation pair is the fastest
 # that keeps every margin at every corner of the box (regulation_poles: fastest_robust,
 # w_reg = 3.98 rad/s, limited by the modulus margin at k_d_lo/c_d_hi/k_r_hi/12 ms); the naive

@@ -1,4 +1,4 @@
-"""Force controller core: loop model, design tool, runtime law, baselines (issue 6)."""
+"""Force controller core: loop model, design tool, runtime law, baselines."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""force_controller node: real rclpy nodes in one Context, driven step by step (issue 6)."""
+"""force_controller node: real rclpy nodes in one Context, driven step by step."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Least-squares re-identification of the axial-force models from a simulated, noisy weld, from
-arrays and from a recorded MCAP bag (thesis §4.6-4.7; issue 5)."""
+arrays and from a recorded MCAP bag (thesis §4.6-4.7)."""
 
 from __future__ import annotations
 

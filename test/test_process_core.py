@@ -1,5 +1,5 @@
 """FSW process core: config, force levels, continuity, phases, chunked == whole, Jacobian,
-plunge-depth methods, faults, vibration, wrench (issue 5)."""
+plunge-depth methods, faults, vibration, wrench."""
 
 from __future__ import annotations
 

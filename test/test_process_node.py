@@ -1,5 +1,5 @@
 """fsw_process node in lockstep: outputs equal the core's, bad poses dropped and counted,
-plunge-through reported on /fsw/fault, parameters checked at start-up (issue 5)."""
+plunge-through reported on /fsw/fault, parameters checked at start-up."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""KR500-2MT description: config == dataclass, THESIS.md constraints, MDH product vs Pinocchio."""
+"""KR500-2MT description: config == dataclass, docs/parameters.md constraints, MDH product vs
+Pinocchio."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-# Circular FSW weld (DESIGN.md §7): the linear weld's process on a 200 mm diameter circle about
+# Circular FSW weld (docs/architecture.md §7): the linear weld's process on a 200 mm diameter circle about
 # (1800, 0) mm, as two CIRC motions (KUKA's CIRC needs an auxiliary point; a full circle is two
 # half circles). 628 mm at 500 mm/min = 75 s in contact. KUKA units: mm, deg. Plate top at
 # world z = 800 mm; weld depth z = 794.1 mm (5.7 mm pin + 0.2 mm shoulder plunge).

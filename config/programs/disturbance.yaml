@@ -1,4 +1,4 @@
-# Disturbance weld (DESIGN.md §7): the linear weld program over a plate with a 1 mm surface
+# Disturbance weld (docs/architecture.md §7): the linear weld program over a plate with a 1 mm surface
 # step and a 2 mm-over-100 mm ramp (the plate shape is the process model's; the programmed
 # path is the nominal flat-plate one, the force controller has to absorb the disturbance).
 # KUKA units: mm, deg; plate top at world z = 800 mm; weld depth z = 794.1 mm (5.7 mm pin +

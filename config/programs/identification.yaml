@@ -1,4 +1,4 @@
-# Identification trajectory (DESIGN.md §7, thesis §3.5): free-space Fourier-series excitation
+# Identification trajectory (docs/architecture.md §7, thesis §3.5): free-space Fourier-series excitation
 # of all six axes, no contact (the tool stays above z = 850 mm, 50 mm over the plate top at
 # 800 mm; the test checks it). KUKA units: axis values in deg, coefficients in deg/s.
 # A_j(t) = center_j + sum_l a_jl/(l w) sin(l w t) - b_jl/(l w) cos(l w t), w = 2 pi / period

@@ -1,4 +1,4 @@
-# Linear FSW weld (DESIGN.md §7): approach, plunge at 1500 rpm, dwell, 300 mm LIN at 500 mm/min
+# Linear FSW weld (docs/architecture.md §7): approach, plunge at 1500 rpm, dwell, 300 mm LIN at 500 mm/min
 # under 7 kN force control, retract. KUKA units: mm, deg (A-B-C = Z-Y-X Euler); LIN vel in m/s
 # ($VEL.CP) or vel_mm_min. Plate (AA6061-T6, 6 mm) top at world z = 800 mm; the TCP is the pin
 # tip, so the programmed weld depth z = 794.1 mm is the 5.7 mm pin plus 0.2 mm shoulder plunge.

@@ -1,4 +1,4 @@
-# Short disturbance weld (issue 6 closed-loop acceptance): short_weld's quick approach and
+# Short disturbance weld (closed-loop acceptance of the force controller): short_weld's quick approach and
 # plunge (1.2 mm/s), 1 s dwell, then a 100 mm weld at 500 mm/min under 7 kN force control over
 # a plate with a 1 mm surface step 40 mm into the weld (the plate shape is the process model's,
 # config/scenarios/short_disturbance.yaml; the programmed path is the flat-plate one, the force

@@ -1,4 +1,4 @@
-# circular_weld (DESIGN.md §7): the linear weld's process on a 200 mm-diameter circle (CIRC).
+# circular_weld (docs/architecture.md §7): the linear weld's process on a 200 mm-diameter circle (CIRC).
 description: FSW weld on a 200 mm circle (CIRC motions), 500 mm/min, 1500 rpm, 7 kN
 program: circular_weld.yaml
 duration: 110.0  # [s] sim time: plunge ~24 s, dwell 3 s, 628 mm of circle at 500 mm/min ~75 s

@@ -1,4 +1,4 @@
-# disturbance (DESIGN.md §7): the linear weld over a plate with a 1 mm surface step (up, 100 mm
+# disturbance (docs/architecture.md §7): the linear weld over a plate with a 1 mm surface step (up, 100 mm
 # into the weld) and a 2 mm-over-100 mm ramp (down, 200 mm into the weld). The profile
 # coordinate s runs along the weld from its start point (config/process_aa6061.yaml).
 description: linear weld over a 1 mm surface step and a 2 mm-over-100 mm ramp

@@ -1,4 +1,4 @@
-# identification (DESIGN.md §7): free-space Fourier-series joint excitation, no contact.
+# identification (docs/architecture.md §7): free-space Fourier-series joint excitation, no contact.
 description: free-space Fourier-series excitation trajectory for dynamic identification
 program: identification.yaml
 duration: 25.0   # [s]

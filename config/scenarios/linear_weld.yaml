@@ -1,4 +1,4 @@
-# linear_weld (default of `make run`, DESIGN.md §7): approach, plunge at 1500 rpm, dwell, 300 mm
+# linear_weld (default of `make run`, docs/architecture.md §7): approach, plunge at 1500 rpm, dwell, 300 mm
 # straight weld at 500 mm/min on a 6 mm AA6061-T6 plate under 7 kN axial-force control, retract.
 description: 300 mm linear FSW weld at 500 mm/min, 1500 rpm, 7 kN force control
 program: linear_weld.yaml

@@ -1,6 +1,6 @@
 # short_disturbance: short_weld's quick plunge, then a 100 mm weld at 500 mm/min over a 1 mm
 # surface step (up) 40 mm into the weld, for the closed-loop disturbance-rejection acceptance of
-# the force controller (issue 6; test/test_closed_loop.py). ~22 s of sim time.
+# the force controller (test/test_closed_loop.py). ~22 s of sim time.
 description: 100 mm linear weld at 500 mm/min over a 1 mm surface step 40 mm into the weld
 program: short_disturbance.yaml
 duration: 22.0

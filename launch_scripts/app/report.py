@@ -1,4 +1,4 @@
-"""Run reports: ``summary.json`` and ``report.png`` from a recorded bag (DESIGN.md §7).
+"""Run reports: ``summary.json`` and ``report.png`` from a recorded bag (docs/architecture.md §7).
 
 Summary figures (all SI):
 

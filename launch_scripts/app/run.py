@@ -89,6 +89,10 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
                                'messages_published': sum(o.published.values()),
                                'messages_recorded': sum(o.recorded.values()),
                                'messages_lost': lost, 'node_stats': o.node_stats}
+    if o.loop_wall_time > 0 and sim > 0:
+        # The exchanges alone (the nodes' start-up, the controller design, the bag's close
+        # excluded): what the speed targets of the direct and lockstep modes are measured on.
+        summary['loop_real_time_factor'] = sim / o.loop_wall_time
     (folder / 'node_stats.json').write_text(json.dumps(o.node_stats, indent=2) + '\n')
     late_share = None
     plant = o.node_stats.get(sc.graph.time_master.name, {})

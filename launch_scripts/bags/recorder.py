@@ -15,4 +15,4 @@ class RecorderParams:
                         'record)', source='[est: rosbag2 default naming]')
     topics: tuple[str, ...] = param(('',), unit='', size=-1,
                                     desc="topics to record ('' or empty: every topic of "
-                                    'DESIGN.md §3)', source='[est: record everything]')
+                                    'docs/architecture.md §3)', source='[est: record everything]')

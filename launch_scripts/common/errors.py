@@ -1,4 +1,4 @@
-"""Errors of launch_scripts that callers catch (STYLE.md: one errors.py per package)."""
+"""Errors of launch_scripts that callers catch (CONTRIBUTING.md: one errors.py per package)."""
 
 from __future__ import annotations
 

@@ -20,6 +20,7 @@ what a receiving node's clock reads in lockstep.
 from __future__ import annotations
 
 from pathlib import Path
+import time
 from typing import Any, Sequence
 
 from launch_scripts.bags.catalogue import topics_of
@@ -159,9 +160,11 @@ def run_direct(sc: Scenario, bag: Path, *, progress: bool = True,
     bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} direct')
     interrupted = False
     sim = 0.0
+    t0 = time.perf_counter()
     try:
         with StopFlag() as stop:
             cell.start()
+            t0 = time.perf_counter()
             for _ in range(steps):
                 if stop.stopped:
                     interrupted = True
@@ -172,8 +175,10 @@ def run_direct(sc: Scenario, bag: Path, *, progress: bool = True,
                 sim = cell.t_ns * 1e-9
                 bar.update(sim)
     finally:
+        loop = time.perf_counter() - t0
         bar.close(sim)
         writer.close()
     counts = dict(writer.counts)
     stats, errors, faults = block_reports(cell.blocks.items())
-    return RunOutcome(counts, counts, interrupted, sim, stats, errors, faults)
+    return RunOutcome(counts, counts, interrupted, sim, stats, errors, faults,
+                      loop_wall_time=loop)

@@ -224,6 +224,7 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
         period = plant.block.params.exchange_period
         steps = int(round(sc.duration / period))
         bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} lockstep')
+        t0 = time.perf_counter()
         with StopFlag() as stop:
             blocks = [node.block for node in nodes]
             for k in range(steps):
@@ -235,6 +236,7 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
                 runner.step()
                 sim = (k + 1) * period
                 bar.update(sim)
+        loop = time.perf_counter() - t0
         bar.close(sim)
         runner.shutdown()
         stats, errors, faults = block_reports((n.get_name(), n.block) for n in nodes)
@@ -247,4 +249,5 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
         rclpy.try_shutdown(context=ctx)
     recorded = dict(writer.counts)
     published = {t: n for t, n in published.items() if t in wanted}
-    return RunOutcome(published, recorded, interrupted, sim, stats, errors, faults)
+    return RunOutcome(published, recorded, interrupted, sim, stats, errors, faults,
+                      loop_wall_time=loop)

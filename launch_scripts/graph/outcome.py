@@ -24,6 +24,9 @@ class RunOutcome:
         Node -> the errors and faults its block reported (``launch_scripts.common.block``).
     died : list of str
         Node processes that exited before the end, with why (live mode).
+    loop_wall_time : float
+        Wall time [s] of the exchanges alone, from t = 0 to the last one (start-up and shutdown
+        excluded; 0 where not measured).
     """
 
     published: dict[str, int]
@@ -34,6 +37,7 @@ class RunOutcome:
     errors: dict[str, list[str]] = field(default_factory=dict)
     faults: dict[str, list[str]] = field(default_factory=dict)
     died: list[str] = field(default_factory=list)
+    loop_wall_time: float = 0.0
 
 
 Reports = tuple[dict[str, dict[str, int]], dict[str, list[str]], dict[str, list[str]]]

@@ -16,6 +16,7 @@ import json
 import os
 from pathlib import Path
 import sys
+import time
 from typing import Any, Callable
 import weakref
 
@@ -239,8 +240,12 @@ def run_node(node_class: Callable[[], Node], args: list[str] | None = None, *,
                 if failed is not None and failed():
                     code = 1
                     break
+        # One 2 s bound for all publishers together (a subscriber that died never acks).
+        until = time.monotonic() + 2.0
         for pub in node.publishers:
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+            left = until - time.monotonic()
+            if left <= 0.0 or not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                break
         executor.remove_node(node)
         executor.shutdown()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -1,4 +1,4 @@
-"""QoS profiles of the fsw_cell topics (one place, documented; DESIGN.md §3).
+"""QoS profiles of the fsw_cell topics (one place, documented; docs/architecture.md §3).
 
 - ``SENSOR``: reliable, keep-last 100, volatile. Reliable so that the lockstep harness can count
   on every message arriving; depth 100 bounds memory and covers a live subscriber that falls
