@@ -33,7 +33,7 @@ SOURCES := $(shell find fsw_robot_sim fsw_process_model fsw_force_controller lau
              2>/dev/null) \
            setup.py setup.cfg package.xml
 
-.PHONY: all venv install lint test test-only test-fast ts-readers run bench urdf clean help
+.PHONY: all venv install lint test test-only test-fast docs ts-readers run bench urdf clean help
 
 help:
 	@echo 'make test   install (if needed), lint, pytest'
@@ -67,7 +67,7 @@ $(VENV)/.stamp-uv: $(PY) requirements-bootstrap.txt
 	touch $@
 
 $(VENV)/.stamp-deps: $(VENV)/.stamp-uv $(LOCKS) launch_scripts/fsw_cell_env.pth
-	$(UV) pip install -q --python $(PY) --no-deps $(foreach f,$(LOCKS),-r $(f))
+	$(UV) pip install -q --compile-bytecode --python $(PY) --no-deps $(foreach f,$(LOCKS),-r $(f))
 	# Defaults for every Python process of this venv: loopback-only discovery and an ament
 	# index that contains the venv (the wheels set neither).
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
@@ -75,7 +75,7 @@ $(VENV)/.stamp-deps: $(VENV)/.stamp-uv $(LOCKS) launch_scripts/fsw_cell_env.pth
 	touch $@
 
 $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
-	$(UV) pip install -q --python $(PY) --no-deps --reinstall-package fsw_cell .
+	$(UV) pip install -q --compile-bytecode --python $(PY) --no-deps --reinstall-package fsw_cell .
 	rm -rf build *.egg-info
 	# The plant's numba kernels into their on-disk cache (.venv/var/cache/numba, set by
 	# fsw_cell_env.pth), for the installed copy (-I: what the CLI and the node processes
@@ -159,6 +159,10 @@ lint: install
 
 test-only:
 	$(PY) -m pytest -q
+
+# The generated parts of docs/architecture.md (graph diagram, node and topic tables).
+docs: install
+	$(PY) -m launch_scripts.graph.docs
 
 # Everything but the whole-scenario, colcon, live and subprocess runs (marked slow): < 1 min.
 test-fast: install lint ts-readers

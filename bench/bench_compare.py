@@ -42,11 +42,13 @@ def _run(tree: Path, scenario: str, mode: str) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run'
         t0 = time.perf_counter()
-        subprocess.run([str(tree / '.venv' / 'bin' / 'fsw-cell'), 'run', scenario, '--mode',
-                        mode, '--no-report', '-q', '--out', str(out)], cwd=tree, env=_env(tree),
-                       check=False, capture_output=True)
+        res = subprocess.run([str(tree / '.venv' / 'bin' / 'fsw-cell'), 'run', scenario,
+                              '--mode', mode, '--no-report', '-q', '--out', str(out)], cwd=tree,
+                             env=_env(tree), check=False, capture_output=True, text=True)
         whole = time.perf_counter() - t0
-        s = json.loads((out / 'summary.json').read_text())
+    # The summary the command prints (older trees write no summary.json without the report).
+    text = res.stdout
+    s = json.loads(text[text.index('{'):text.rindex('}') + 1])
     sim = float(s['sim_time'])
     loop = s.get('loop_real_time_factor') or sim / float(s['wall_time'])
     return {'whole_rtf': sim / whole, 'run_rtf': float(loop), 'whole_s': whole}
