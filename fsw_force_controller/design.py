@@ -29,9 +29,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import functools
+import hashlib
 import json
 import math
+import os
 from pathlib import Path
+import sys
+import tempfile
 from typing import Any, Sequence
 
 import numpy as np
@@ -304,16 +308,83 @@ def robust_rst(spec: DesignSpec, loop: LoopParams) -> tuple[RST, dict[str, Any]]
     """The RST of :func:`rst_design` on the nominal plant of ``loop`` with the regulation pair
     of :func:`regulation_frequency` (``spec.regulation_poles``). Deterministic: the node at
     start-up and ``fsw-cell design`` compute the same controller (the search, ~0.5 s, is done
-    once per (spec, loop) in a process)."""
+    once per (spec, loop): kept in the process and on disk, :func:`design_cache_path`)."""
     rst, info = _robust_rst(spec, loop)
     return rst, dict(info)
 
 
 @functools.lru_cache(maxsize=32)
 def _robust_rst(spec: DesignSpec, loop: LoopParams) -> tuple[RST, dict[str, Any]]:
+    path = design_cache_path(spec, loop)
+    hit = _read_cached(path)
+    if hit is not None:
+        return hit
     w_reg, search = regulation_frequency(spec, loop)
     rst, info = rst_design(spec, nominal(loop), w_reg=w_reg)
-    return rst, {**info, **search}
+    info = {**info, **search}
+    _write_cached(path, rst, info)
+    return rst, info
+
+
+# ----------------------------------------------------------------------------- on-disk cache
+#
+# The robust search is deterministic, so its result is kept on disk, content-addressed: the
+# key covers every input (the spec and loop values, exact float reprs), the code that computes
+# it (the sources of this module, loop_model and verify) and what the numbers depend on below
+# Python (numpy and scipy versions, the OpenBLAS kernels). A changed parameter or source is a
+# new key, hence a new design; a file that cannot be read is recomputed and rewritten. Stored
+# as JSON: float reprs round-trip exactly, so a cached controller is the computed one bit for
+# bit.
+
+_CACHE_FORMAT = 1
+
+
+def design_cache_dir() -> Path:
+    """Where designs are cached: ``$FSW_CELL_CACHE_DIR/rst`` if set, else
+    ``<sys.prefix>/var/cache/fsw_cell/rst`` (next to the numba cache of the venv)."""
+    root = (os.environ.get('FSW_CELL_CACHE_DIR')
+            or os.path.join(sys.prefix, 'var', 'cache', 'fsw_cell'))
+    return Path(root) / 'rst'
+
+
+def design_cache_path(spec: DesignSpec, loop: LoopParams) -> Path:
+    """The cache file of the robust design of ``(spec, loop)`` (see the comment above)."""
+    import scipy
+
+    from fsw_force_controller import loop_model, verify
+    h = hashlib.sha256()
+    for part in (f'format={_CACHE_FORMAT}', repr(spec), repr(loop), f'numpy={np.__version__}',
+                 f'scipy={scipy.__version__}',
+                 f'coretype={os.environ.get("OPENBLAS_CORETYPE", "")}'):
+        h.update(part.encode() + b'\0')
+    for mod in (sys.modules[__name__], loop_model, verify):
+        h.update(Path(mod.__file__ or '').read_bytes())
+    return design_cache_dir() / f'{h.hexdigest()[:32]}.json'
+
+
+def _read_cached(path: Path) -> tuple[RST, dict[str, Any]] | None:
+    try:
+        d = json.loads(path.read_text())
+        return RST.from_dict(d['rst']), dict(d['info'])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _write_cached(path: Path, rst: RST, info: dict[str, Any]) -> None:
+    """Write atomically (a concurrent reader sees the whole file or none); a cache that
+    cannot be written (read-only prefix) is skipped."""
+    try:
+        text = json.dumps({'rst': rst.to_dict(), 'info': info}, allow_nan=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix='.tmp')
+    except (OSError, TypeError, ValueError):
+        return
+    try:
+        with os.fdopen(fd, 'w') as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except OSError:
+        Path(tmp).unlink(missing_ok=True)
 
 
 def pi_as_rst(kp: float, ki: float, Ts: float) -> RST:

@@ -28,7 +28,6 @@ from typing import Any, Iterator
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import signal
 
 from launch_scripts.common.paramspec import build, load_params_file, param, specs
 
@@ -39,6 +38,13 @@ FOREIGN_KEYS: tuple[tuple[str, str, str, str], ...] = (
     ('process_aa6061.yaml', 'fsw_process', 'lin_stiffness', 'k_d'),
     ('process_aa6061.yaml', 'fsw_process', 'lin_damping', 'c_d'),
 )
+
+
+def scipy_signal() -> Any:
+    """scipy.signal, imported when first needed (~1 s: a node whose design is cached never
+    needs it)."""
+    from scipy import signal
+    return signal
 
 
 @dataclass(frozen=True)
@@ -221,7 +227,7 @@ def discretize(plant: Plant, Ts: float, *, disturbance: bool = False,
     if not Ts > 0.0:
         raise ValueError(f'Ts = {Ts!r} must be > 0 s')
     num, den = continuous_tf(plant, disturbance=disturbance)
-    numd, dend, _ = signal.cont2discrete((num, den), Ts, method='zoh')
+    numd, dend, _ = scipy_signal().cont2discrete((num, den), Ts, method='zoh')
     B = np.atleast_1d(np.squeeze(np.asarray(numd, dtype=np.float64)))
     A = np.asarray(dend, dtype=np.float64)
     B = np.concatenate([np.zeros(len(A) - len(B)), B]) / A[0]

@@ -28,11 +28,10 @@ from typing import Any, TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from fsw_force_controller.loop_model import (
     corners, DiscretePlant, discretize, draws, LinearLoopSim, LoopParams, nominal, Plant,
-    polymul_q, polyval_q)
+    polymul_q, polyval_q, scipy_signal)
 
 if TYPE_CHECKING:  # the design module imports this one: types only, no import cycle
     from fsw_force_controller.design import DesignResult, DesignSpec, RST
@@ -213,7 +212,7 @@ def simulate_rst(ctrl: RST, plant: Plant, *, r: Array | None = None, w: Array | 
     noise = np.zeros(n) if noise is None else noise
     dp = discretize(plant, ctrl.Ts, extra_delay_cycles=extra_delay_cycles)
     sim = LinearLoopSim(dp, discretize(plant, ctrl.Ts, disturbance=True))
-    ym = signal.lfilter(ctrl.Bm, ctrl.Am, r)
+    ym = scipy_signal().lfilter(ctrl.Bm, ctrl.Am, r)
     uh = np.zeros(len(ctrl.S))
     yh = np.zeros(len(ctrl.R))
     mh = np.zeros(len(ctrl.T))
@@ -280,9 +279,9 @@ def step_metrics(ctrl: RST, plant: Plant, spec: DesignSpec, *,
                                       'ramp_error_final', 'noise_gain_db', 'divergence')}
     t = Ts * np.arange(n, dtype=np.float64)
     dr, w0, ks = 1000.0, 1.0e-3, plant.k_series
-    yr = signal.lfilter(*tf['ry'], np.full(n, dr))
-    yd = signal.lfilter(*tf['wy'], np.full(n, w0))
-    yramp = signal.lfilter(*tf['wy'], spec.ramp_test_rate * t)
+    yr = scipy_signal().lfilter(*tf['ry'], np.full(n, dr))
+    yd = scipy_signal().lfilter(*tf['wy'], np.full(n, w0))
+    yramp = scipy_signal().lfilter(*tf['wy'], spec.ramp_test_rate * t)
     return {
         'settling_time': settling_time(t, yr, dr, 0.02 * dr),
         'overshoot': max(0.0, float(np.max(yr) - dr) / dr),
@@ -346,8 +345,8 @@ def plot_design(result: DesignResult, out_dir: str | Path) -> list[Path]:
         tf = closed_loop_tfs(result.rst, c)
         t = np.arange(n) * Ts
         kw = {'color': 'b', 'lw': 1.2} if i == 0 else {'color': '0.7', 'lw': 0.6}
-        ax[0].plot(t, signal.lfilter(*tf['ry'], np.full(n, 1000.0)), **kw)
-        ax[1].plot(t, signal.lfilter(*tf['wy'], np.full(n, 1.0)) / c.k_series, **kw)
+        ax[0].plot(t, scipy_signal().lfilter(*tf['ry'], np.full(n, 1000.0)), **kw)
+        ax[1].plot(t, scipy_signal().lfilter(*tf['wy'], np.full(n, 1.0)) / c.k_series, **kw)
     ax[0].set_ylabel('force [N], 1 kN ref step')
     ax[1].set_ylabel('force error / (k_s w0), 1 mm surface step')
     ax[1].set_xlabel('t [s]')

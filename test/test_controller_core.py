@@ -117,7 +117,9 @@ def test_stiffness_halved_doubled_and_one_extra_cycle_of_delay_stay_stable(resul
         assert is_settled_and_quiet(ref.y, 1000.0, 0.004, tol=1.0)
 
 
-def test_fastest_robust_regulation_is_verified_and_one_step_faster_breaks_a_requirement():
+def test_fastest_robust_regulation_is_verified_and_one_step_faster_breaks_a_requirement(
+        tmp_path, monkeypatch):
+    monkeypatch.setenv('FSW_CELL_CACHE_DIR', str(tmp_path))   # an empty design cache
     loop = loop_params_from_dir(CONFIG)[0]
     spec = replace(spec_from_dir(CONFIG), regulation_poles='fastest_robust',
                    monte_carlo_draws=50)
@@ -137,6 +139,41 @@ def test_fastest_robust_regulation_is_verified_and_one_step_faster_breaks_a_requ
     rst = runtime_rst(ControllerParams(), spec, loop)
     assert rst is not res.rst
     assert all(np.array_equal(getattr(rst, k), getattr(res.rst, k)) for k in 'RST')
+
+
+def test_cached_design_is_the_computed_one_bit_for_bit_and_any_input_change_is_a_new_key(
+        tmp_path, monkeypatch):
+    from fsw_force_controller import design as dm
+    monkeypatch.setenv('FSW_CELL_CACHE_DIR', str(tmp_path))
+    loop = loop_params_from_dir(CONFIG)[0]
+    spec = replace(spec_from_dir(CONFIG), regulation_poles='fastest_robust')
+    dm._robust_rst.cache_clear()
+    computed, info = dm.robust_rst(spec, loop)
+    path = dm.design_cache_path(spec, loop)
+    assert path.parent == tmp_path / 'rst' and path.is_file()
+    dm._robust_rst.cache_clear()
+    calls = []
+    monkeypatch.setattr(dm, 'regulation_frequency', lambda *a, **k: calls.append(a))
+    cached, cached_info = dm.robust_rst(spec, loop)   # read back: the search is not run
+    assert calls == [] and cached is not computed and cached_info == info
+    for k in ('R', 'S', 'T', 'Am', 'Bm', 'Ao'):
+        a, b = getattr(cached, k), getattr(computed, k)
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), k
+    assert cached.Ts == computed.Ts
+    # Every input is in the key: one spec value, one loop value, the code.
+    keys = {path, dm.design_cache_path(replace(spec, settling_time=spec.settling_time * 1.01),
+                                       loop),
+            dm.design_cache_path(spec, replace(loop, k_d=loop.k_d * (1 + 1e-15)))}
+    assert len(keys) == 3
+    # A damaged file is recomputed and rewritten.
+    path.write_text('{"rst": ')
+    monkeypatch.undo()
+    monkeypatch.setenv('FSW_CELL_CACHE_DIR', str(tmp_path))
+    dm._robust_rst.cache_clear()
+    again, _ = dm.robust_rst(spec, loop)
+    assert again.R.tobytes() == computed.R.tobytes()
+    assert json.loads(path.read_text())['rst']['R'] == computed.R.tolist()
+    dm._robust_rst.cache_clear()
 
 
 def test_spec_regulation_poles_just_meet_the_disturbance_settling_time():

@@ -260,6 +260,10 @@ def test_metric_names_cover_every_key_of_a_real_summary(tmp_path):
                           progress=False)
     known = set(sweep.known_metrics())
     assert set(result.summary) <= known, set(result.summary) - known
+    from launch_scripts.app.run import RUN_KEYS
+    bare = run_scenario('short_weld', mode='direct', duration=0.2, out=tmp_path / 'bare',
+                        progress=False, report=False)
+    assert set(bare.summary) <= set(RUN_KEYS), set(bare.summary) - set(RUN_KEYS)
     assert {'step_overshoot', 'weld_axial_force', 'weld_traverse_force',
             'weld_spindle_torque', 'weld_plunge_depth', 'status', 'reasons'} <= known
 

@@ -58,6 +58,13 @@ def _prepare_out(sc: Scenario, out: str | Path | None) -> Path:
     return folder
 
 
+# Every key run_scenario itself writes into a summary (the report adds its figures).
+RUN_KEYS = ('scenario', 'mode', 'sim_time', 'wall_time', 'interrupted', 'messages_published',
+            'messages_recorded', 'messages_lost', 'node_stats', 'loop_real_time_factor',
+            'late_plant_steps', 'late_plant_step_share', 'paced_real_time_factor', 'status',
+            'reasons')
+
+
 def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = None,
                  overrides: Sequence[str] = (), out: str | Path | None = None,
                  report: bool = True, progress: bool = True,

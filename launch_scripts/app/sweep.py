@@ -109,9 +109,6 @@ _ENTRY_KEYS = {'set', 'relative'}
 _GRID_FORMS = ('values', 'linspace', 'logspace')
 # Keys that run_scenario adds to summary.json beside report.summarize's (the run verdict
 # ``status``/``reasons`` included; a summary without them has status "unknown").
-RUN_KEYS = ('scenario', 'mode', 'sim_time', 'wall_time', 'interrupted', 'messages_published',
-            'messages_recorded', 'messages_lost', 'node_stats', 'late_plant_steps',
-            'late_plant_step_share', 'paced_real_time_factor', 'status', 'reasons')
 # What `record: summary` records: the topics report.summarize reads and the fault streams.
 FAULT_TOPICS = ('/fsw/fault', '/force_controller/state')
 MAX_RUNS = 100_000
@@ -300,6 +297,7 @@ def param_spec(key: str, *, source: str = '', where: str = '') -> ParamSpec:
 def known_metrics() -> tuple[str, ...]:
     """Every key a run's summary.json can hold: report.summarize's and run_scenario's."""
     from launch_scripts.app.report import summarize
+    from launch_scripts.app.run import RUN_KEYS
     empty: defaultdict[str, Any] = defaultdict(lambda: (np.zeros(0), np.zeros(0)))
     empty['phases'] = []
     keys = list(summarize(empty))

@@ -23,6 +23,8 @@ from pathlib import Path
 import time
 from typing import Any, Sequence
 
+import numpy as np
+
 from launch_scripts.bags.catalogue import topics_of
 from launch_scripts.bags.writer import BagWriter, ChunkPolicy
 from launch_scripts.common.block import Block, Out
@@ -34,6 +36,34 @@ from launch_scripts.graph.scenario import Scenario
 
 def _no_write(topic: str, ns: int, raw: bytes) -> None:
     """The writer of a run without a bag (never called: nothing is recorded)."""
+
+
+class _Batch:
+    """Messages gathered for :meth:`BagWriter.write_records`: the bag is the same file as
+    with one :meth:`BagWriter.write` per message (its chunks are closed by size and message
+    time only), written in one call per ``size`` messages instead."""
+
+    def __init__(self, writer: BagWriter, size: int = 4096) -> None:
+        self.writer, self.size = writer, size
+        self.topics: list[str] = []
+        self.stamps: list[int] = []
+        self.raws: list[bytes] = []
+
+    def write(self, topic: str, ns: int, raw: bytes) -> None:
+        self.topics.append(topic)
+        self.stamps.append(ns)
+        self.raws.append(raw)
+        if len(self.raws) >= self.size:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.raws:
+            return
+        offsets = np.zeros(len(self.raws) + 1, dtype=np.int64)
+        np.cumsum([len(r) for r in self.raws], out=offsets[1:])
+        self.writer.write_records(self.topics, np.array(self.stamps, dtype=np.int64),
+                                  b''.join(self.raws), offsets)
+        self.topics, self.stamps, self.raws = [], [], []
 
 
 class DirectGraph:
@@ -73,8 +103,14 @@ class DirectGraph:
             for o in spec.outputs:
                 enc = codec(catalogue[o.topic]).encode if o.topic in recorded else None
                 self._plan[spec.name, o.port] = (o.topic, enc, consumers.get(o.topic, []))
-        self._write = writer.write if writer is not None else _no_write
+        self._batch = _Batch(writer) if writer is not None else None
+        self._write = self._batch.write if self._batch is not None else _no_write
         self.notes: list[tuple[str, str, str]] = []   # (node, level, text)
+
+    def flush(self) -> None:
+        """Write the messages gathered so far to the bag."""
+        if self._batch is not None:
+            self._batch.flush()
 
     def block(self, name: str) -> Any:
         """The block of node ``name``."""
@@ -177,7 +213,10 @@ def run_direct(sc: Scenario, bag: Path, *, progress: bool = True,
     finally:
         loop = time.perf_counter() - t0
         bar.close(sim)
-        writer.close()
+        try:
+            cell.flush()
+        finally:
+            writer.close()
     counts = dict(writer.counts)
     stats, errors, faults = block_reports(cell.blocks.items())
     return RunOutcome(counts, counts, interrupted, sim, stats, errors, faults,
