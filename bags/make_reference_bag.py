@@ -20,10 +20,16 @@ TOPICS = ['/clock', '/ft_sensor/wrench', '/fsw/force_reference', '/fsw/force_con
 def main() -> None:
     out = Path(__file__).resolve().parent / 'short_weld_reference'
     shutil.rmtree(out, ignore_errors=True)
+    # The plant's reference engine (Pinocchio): the committed bag was recorded with it before
+    # the compiled engine existed and is reproduced by this script byte for byte.
     result = run_scenario('short_weld', mode='lockstep', duration=10.0, out=out, report=False,
-                          topics=TOPICS)
-    for junk in ('logs',):
-        shutil.rmtree(out / junk, ignore_errors=True)
+                          topics=TOPICS, overrides=['robot_plant.engine:=pinocchio'])
+    for junk in ('logs', 'summary.json', 'node_stats.json'):
+        path = out / junk
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
     print(f'wrote {result.bag}: {result.recorded}')
 
 
