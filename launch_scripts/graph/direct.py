@@ -87,7 +87,8 @@ class DirectGraph:
         self.blocks: dict[str, Block] = {
             spec.name: spec.build_block(params.get(spec.name, {})) for spec in graph.nodes}
         self.order = list(graph.names)
-        self.master: Any = self.blocks[graph.time_master.name]
+        self._master = graph.time_master.name
+        self.master: Any = self.blocks[self._master]
         # (node, output port) -> topic; topic -> [(node, input port)].
         recorded = set(writer.counts) if writer is not None else set()
         catalogue = graph.catalogue
@@ -169,13 +170,13 @@ class DirectGraph:
     def start(self) -> None:
         """The t = 0 exchange: the time master's initial outputs, everyone's first answer."""
         first: list[list[Any]] = [[] for _ in self.order]
-        self._emit(self.graph.time_master.name, self.master.start(), first)
+        self._emit(self._master, self.master.start(), first)
         self._deliver(first)
 
     def step(self) -> Any:
         """One exchange period; returns the time master's outputs (``PlantOutputs``)."""
         first: list[list[Any]] = [[] for _ in self.order]
-        self._emit(self.graph.time_master.name, self.master.advance(), first)
+        self._emit(self._master, self.master.advance(), first)
         self._deliver(first)
         return self.master.last
 
