@@ -10,7 +10,7 @@ deflection_compensator:
     gravity: true
     # first-order low-pass of the deflection estimate (0: none) [s] float [0, 10] [s] [est: short weld, observer: 0.03-0.1 s cut the lateral RMS by 94-96 %, 0.02 s excites the arm modes]
     filter_time_constant: 0.05
-    # fraction of the estimated deflection compensated [1] float [0, 2] [1] [est: full compensation]
+    # fraction of the residual deflection (what the program offset leaves) compensated; 0: the offline program alone [1] float [0, 2] [1] [est: full compensation]
     gain: 1.0
     # bound of the correction per tool axis [x, y] [m] float[] [0, 0.05] 2 elements [m] [est: as the trajectory generator compensation_max]
     correction_max: [0.004, 0.004]

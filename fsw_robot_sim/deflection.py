@@ -14,10 +14,11 @@ tool x-y correction that cancels it, for the trajectory generator's ``compensati
     observer estimates it): ``ΔX = p_WT(q) − p_WT(theta)`` by forward kinematics; needs no
     stiffness and sees what the compliance model leaves out (a stiffness error, dynamics).
 
-The estimate is low-passed (first order, ``filter_time_constant``: the spindle-rate force
-vibration and the robot's modes stay out of the path), multiplied by ``gain``, and what the
-program's pre-deformation already does (``offset_T``, when the offline compensation runs too) is
-taken off before filtering, so only the residual is corrected. Given the programmed travel
+What the program's pre-deformation already does (``offset_T``, when the offline compensation
+runs too) is taken off the estimate, so only the residual is corrected; the residual is
+multiplied by ``gain`` (0: the node corrects nothing and the offline program acts alone) and
+low-passed (first order, ``filter_time_constant``: the spindle-rate force vibration and the
+robot's modes stay out of the path). Given the programmed travel
 (``travel_T``), only the part across it is corrected while the tool travels in the tool plane
 (as the offline planner does): along the travel the deflection is a lag, up to 1.5 mm when the
 traverse force builds up along the soft radial direction, that changes nothing on the seam and
@@ -88,7 +89,8 @@ class CompensatorParams:
                                         source='[est: short weld, observer: 0.03-0.1 s cut the '
                                         'lateral RMS by 94-96 %, 0.02 s excites the arm modes]')
     gain: float = param(1.0, unit='1', lo=0.0, hi=2.0,
-                        desc='fraction of the estimated deflection compensated',
+                        desc='fraction of the residual deflection (what the program offset '
+                        'leaves) compensated; 0: the offline program alone',
                         source='[est: full compensation]')
     correction_max: tuple[float, ...] = param(
         (0.004, 0.004), unit='m', lo=0.0, hi=0.05,
@@ -286,7 +288,7 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
     y, t_valid = state.y, state.t_valid
     stale = False
     if d is not None:
-        e = -params.gain * d[:2] - o
+        e = -params.gain * (d[:2] + o)
         if across is not None:
             e = float(e @ across) * across
         tau = params.filter_time_constant

@@ -5,6 +5,7 @@ the refusals, and the params file."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 from pathlib import Path
 
@@ -160,6 +161,13 @@ def test_with_the_offline_offset_only_the_residual_is_corrected():
     pre = -0.8 * d[:2]  # the program already takes 80 % off
     outs, _ = _run(p, 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q}, offset=pre)
     assert np.allclose(outs[-1].correction_T[:2] + pre, -d[:2], rtol=0.0, atol=1e-12)
+    # gain scales the residual: half of it, and none (the offline program acts alone).
+    half, _ = _run(replace(p, gain=0.5), 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q},
+                   offset=pre)
+    assert np.allclose(half[-1].correction_T[:2], -0.5 * (d[:2] + pre), rtol=0.0, atol=1e-12)
+    off, _ = _run(replace(p, gain=0.0), 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q},
+                  offset=pre)
+    assert all(not np.any(o.correction_T) for o in off)
 
 
 @pytest.mark.parametrize('kw, message', [
