@@ -53,7 +53,7 @@ def _bare(t: sweep.RunTask, out: Path) -> float:
     apply_defaults()
     t0 = time.perf_counter()
     run_scenario(t.scenario, mode=t.mode, duration=t.duration, overrides=t.overrides, out=out,
-                 report=True, progress=False, topics=t.topics)
+                 report=True, progress=False, topics=t.topics, plot=False)
     wall = time.perf_counter() - t0
     shutil.rmtree(out)
     return wall

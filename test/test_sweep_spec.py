@@ -286,3 +286,20 @@ def test_weld_loads_of_a_real_run_follow_the_process_model(tmp_path):
     assert 0.0 < s['step_overshoot'] < s['overshoot']
     # Under force control the weld's plunge depth is the one the phase-based mean finds too.
     assert s['weld_plunge_depth'] == pytest.approx(s['plunge_depth_mean'], abs=5e-5)
+
+
+def test_a_kept_run_has_its_report_and_a_discarded_one_is_not_plotted(tmp_path):
+    spec = sweep.load_spec(_spec(tmp_path, duration=0.3,
+                                 grid={'force_controller.force_reference': [6.0e3, 7.0e3]},
+                                 metrics=['force_error_rms', 'status']))
+    kept = sweep.with_keep_dirs(sweep.expand(spec), tmp_path / 'out')[0]
+    row = sweep.execute_run(kept)
+    assert row['status'] == 'ok', row
+    folder = tmp_path / 'out' / 'runs' / '00000'
+    assert (folder / 'report.png').stat().st_size > 10_000
+    assert 'force_error_rms' in (folder / 'summary.json').read_text()
+    # Without --keep-bags the same summary figures, no PNG drawn.
+    bare = run_scenario('short_weld', mode='direct', duration=0.3, out=tmp_path / 'bare',
+                        progress=False, plot=False)
+    assert bare.report_png is None and not (tmp_path / 'bare' / 'report.png').exists()
+    assert set(sweep.known_metrics()) >= set(bare.summary) >= {'force_error_rms', 'status'}

@@ -375,8 +375,10 @@ def plot_report(run: dict[str, Any], summary: dict[str, Any], path: Path, title:
 
 def write_report(bag: Path, *, out_dir: Path | str | None = None,
                  real_time_factor: float | None = None,
-                 summary: dict[str, Any] | None = None) -> tuple[dict[str, Any], Path, Path]:
-    """Write ``summary.json`` and ``report.png`` for ``bag`` (into ``out_dir`` or the bag).
+                 summary: dict[str, Any] | None = None, plot: bool = True
+                 ) -> tuple[dict[str, Any], Path | None, Path]:
+    """Write ``summary.json`` and ``report.png`` for ``bag`` (into ``out_dir`` or the bag;
+    ``plot=False``: the summary alone, no PNG, returned as None).
 
     ``summary``: the run's own summary (its verdict is shown and kept). Without it, the verdict
     of an earlier ``summary.json`` beside the bag is kept; a bag alone gives ``fault`` when it
@@ -404,6 +406,8 @@ def write_report(bag: Path, *, out_dir: Path | str | None = None,
     js = out / 'summary.json'
     js.write_text(json.dumps(shown if summary is None else {**summary, **figures}, indent=2)
                   + '\n')
+    if not plot:
+        return figures, None, js
     png = out / 'report.png'
     plot_report(run, shown, png, title=bag.parent.name if bag.name == 'bag' else bag.name)
     return figures, png, js

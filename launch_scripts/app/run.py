@@ -68,10 +68,11 @@ RUN_KEYS = ('scenario', 'mode', 'sim_time', 'wall_time', 'interrupted', 'message
 def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = None,
                  overrides: Sequence[str] = (), out: str | Path | None = None,
                  report: bool = True, progress: bool = True,
-                 real_time_factor: float = 1.0, topics: Sequence[str] | None = None
-                 ) -> RunResult:
+                 real_time_factor: float = 1.0, topics: Sequence[str] | None = None,
+                 plot: bool = True) -> RunResult:
     """Run scenario ``name`` in ``mode`` and write bag, parameters, summary (with the run's
-    verdict, ``launch_scripts.app.verdict``) and report."""
+    verdict, ``launch_scripts.app.verdict``) and report (``report``: the report's figures in
+    the summary; ``plot``: and its ``report.png``)."""
     from launch_scripts.app.verdict import verdict
     sc = resolve(name, overrides, duration)
     if mode not in ('direct', 'lockstep', 'live'):
@@ -121,7 +122,8 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
     if report and not (mode == 'live' and not o.recorded):
         from launch_scripts.app.report import write_report
         figures, png, _ = write_report(folder / 'bag', out_dir=folder, summary=summary,
-                                       real_time_factor=sim / wall if wall > 0 else None)
+                                       real_time_factor=sim / wall if wall > 0 else None,
+                                       plot=plot)
         summary.update(figures)
     summary['status'], summary['reasons'] = status, reasons  # the report's figures never win
     js.write_text(json.dumps(summary, indent=2) + '\n')

@@ -107,8 +107,6 @@ _DIST_KEYS = {'uniform': {'lo', 'hi'}, 'log_uniform': {'lo', 'hi'},
               'normal': {'mean', 'std', 'clip'}, 'choice': {'values'}}
 _ENTRY_KEYS = {'set', 'relative'}
 _GRID_FORMS = ('values', 'linspace', 'logspace')
-# Keys that run_scenario adds to summary.json beside report.summarize's (the run verdict
-# ``status``/``reasons`` included; a summary without them has status "unknown").
 # What `record: summary` records: the topics report.summarize reads and the fault streams.
 FAULT_TOPICS = ('/fsw/fault', '/force_controller/state')
 MAX_RUNS = 100_000
@@ -813,7 +811,7 @@ def execute_run(task: RunTask) -> dict[str, Any]:
             overrides.append(f'trajectory_generator.program:={program}')
         result = run_scenario(task.scenario, mode=task.mode, duration=task.duration,
                               overrides=overrides, out=folder, report=True, progress=False,
-                              topics=task.topics)
+                              topics=task.topics, plot=task.keep_dir is not None)
         summary = result.summary
         for m in task.metrics:
             row[m] = summary.get(m)
