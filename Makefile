@@ -78,14 +78,18 @@ $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
 	$(UV) pip install -q --compile-bytecode --python $(PY) --no-deps --reinstall-package fsw_cell .
 	rm -rf build *.egg-info
 	# The plant's numba kernels into their on-disk cache (.venv/var/cache/numba, set by
-	# fsw_cell_env.pth), for the installed copy (-I: what the CLI and the node processes
-	# import) and the source tree (what pytest imports), so no run, test or live process
-	# compiles them (a fresh install pays the compilation here, once). numba keys its cache on
-	# the source file's mtime and size: the installed copy gets the source's mtime, so
-	# reinstalling an unchanged kernel keeps its cache.
+	# fsw_cell_env.pth) for the installed copy (-I: what the CLI and the node processes
+	# import), so no run or live process compiles them (a fresh install pays the compilation
+	# here, once). numba keys its cache on the source file's path, mtime and size: the
+	# installed copy gets the source's mtime, so reinstalling an unchanged kernel keeps its
+	# cache. The source tree's copy (what pytest imports) is compiled by the test targets.
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 	touch -r fsw_robot_sim/plant_kernel.py "$$site/fsw_robot_sim/plant_kernel.py"
 	$(PY) -I -m fsw_robot_sim.plant_kernel
+	touch $@
+
+# The kernels of the source tree, for the tests (see .stamp-pkg).
+$(VENV)/.stamp-kernel-src: $(VENV)/.stamp-pkg
 	$(PY) -m fsw_robot_sim.plant_kernel
 	touch $@
 
@@ -128,7 +132,10 @@ $(VENV)/.stamp-tf2-msgs: $(VENV)/.stamp-deps $(TF2_MSGS)/CMakeLists.txt $(TF2_MS
 	touch $@
 
 venv: $(PY)
-install: $(VENV)/.stamp-pkg $(INTERFACES)
+# The package (with its kernels) and the interface packages are independent: built side by
+# side (the kernel compilation is single-threaded).
+install: $(VENV)/.stamp-deps
+	@$(MAKE) --no-print-directory -j2 $(VENV)/.stamp-pkg $(INTERFACES)
 
 # Foxglove's TypeScript readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by the
 # committed lock file, installed into test/ts_readers/node_modules (git-ignored) for the test
@@ -165,10 +172,10 @@ docs: install
 	$(PY) -m launch_scripts.graph.docs
 
 # Everything but the whole-scenario, colcon, live and subprocess runs (marked slow): < 1 min.
-test-fast: install lint ts-readers
+test-fast: install lint ts-readers $(VENV)/.stamp-kernel-src
 	$(PY) -m pytest -q -m 'not slow'
 
-test: install lint ts-readers test-only
+test: install lint ts-readers $(VENV)/.stamp-kernel-src test-only
 
 run: install
 	$(VENV)/bin/fsw-cell run $(SCENARIO)
