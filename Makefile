@@ -67,11 +67,20 @@ $(VENV)/.stamp-uv: $(PY) requirements-bootstrap.txt
 	touch $@
 
 $(VENV)/.stamp-deps: $(VENV)/.stamp-uv $(LOCKS) launch_scripts/fsw_cell_env.pth
-	$(UV) pip install -q --compile-bytecode --python $(PY) --no-deps $(foreach f,$(LOCKS),-r $(f))
+	$(UV) pip install -q --python $(PY) --no-deps $(foreach f,$(LOCKS),-r $(f))
 	# Defaults for every Python process of this venv: loopback-only discovery and an ament
 	# index that contains the venv (the wheels set neither).
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 	cp launch_scripts/fsw_cell_env.pth "$$site/fsw_cell_env.pth"
+	touch $@
+
+# Bytecode of the dependencies (test folders left out: nothing imports them), so that no process
+# compiles them again at every start (this Makefile sets PYTHONDONTWRITEBYTECODE). Mostly file
+# writing: it runs beside the kernel compilation (install).
+$(VENV)/.stamp-pyc: $(VENV)/.stamp-deps
+	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+	env -u PYTHONDONTWRITEBYTECODE $(PY) -m compileall -q -j0 -x '/(tests?|testing)/' "$$site" \
+	  >/dev/null
 	touch $@
 
 $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
@@ -132,10 +141,11 @@ $(VENV)/.stamp-tf2-msgs: $(VENV)/.stamp-deps $(TF2_MSGS)/CMakeLists.txt $(TF2_MS
 	touch $@
 
 venv: $(PY)
-# The package (with its kernels) and the interface packages are independent: built side by
-# side (the kernel compilation is single-threaded).
+# The package (with its kernels), the dependencies' bytecode and the interface packages are
+# independent: built side by side (the kernel compilation is single-threaded, the bytecode
+# mostly file writing).
 install: $(VENV)/.stamp-deps
-	@$(MAKE) --no-print-directory -j2 $(VENV)/.stamp-pkg $(INTERFACES)
+	@$(MAKE) --no-print-directory -j3 $(VENV)/.stamp-pkg $(VENV)/.stamp-pyc $(INTERFACES)
 
 # Foxglove's TypeScript readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by the
 # committed lock file, installed into test/ts_readers/node_modules (git-ignored) for the test

@@ -50,9 +50,10 @@ def _stamp(msg: Any) -> float:
     return float(msg.header.stamp.sec) + 1e-9 * float(msg.header.stamp.nanosec)
 
 
-def load_run(bag: Path) -> dict[str, Any]:
-    """Arrays of the topics a report needs (missing topics give empty arrays)."""
-    msgs = read_decoded(bag, TOPICS)
+def load_run(bag: Path, *, check: bool = True) -> dict[str, Any]:
+    """Arrays of the topics a report needs (missing topics give empty arrays); ``check``: the
+    CRC pass of :func:`launch_scripts.bags.reader.open_reader`."""
+    msgs = read_decoded(bag, TOPICS, check=check)
 
     def series(topic: str, fn: Any, stamped: bool = True) -> tuple[Array, Array]:
         rows = msgs.get(topic, [])
@@ -375,10 +376,11 @@ def plot_report(run: dict[str, Any], summary: dict[str, Any], path: Path, title:
 
 def write_report(bag: Path, *, out_dir: Path | str | None = None,
                  real_time_factor: float | None = None,
-                 summary: dict[str, Any] | None = None, plot: bool = True
-                 ) -> tuple[dict[str, Any], Path | None, Path]:
+                 summary: dict[str, Any] | None = None, plot: bool = True,
+                 check: bool = True) -> tuple[dict[str, Any], Path | None, Path]:
     """Write ``summary.json`` and ``report.png`` for ``bag`` (into ``out_dir`` or the bag;
-    ``plot=False``: the summary alone, no PNG, returned as None).
+    ``plot=False``: the summary alone, no PNG, returned as None; ``check``: as
+    :func:`load_run`).
 
     ``summary``: the run's own summary (its verdict is shown and kept). Without it, the verdict
     of an earlier ``summary.json`` beside the bag is kept; a bag alone gives ``fault`` when it
@@ -387,7 +389,7 @@ def write_report(bag: Path, *, out_dir: Path | str | None = None,
     bag = Path(bag)
     out = Path(out_dir) if out_dir else bag
     out.mkdir(parents=True, exist_ok=True)
-    run = load_run(bag)
+    run = load_run(bag, check=check)
     figures = summarize(run, real_time_factor=real_time_factor)
     shown = dict(summary or {})
     if summary is None:

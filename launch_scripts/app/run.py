@@ -121,9 +121,11 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
     js = folder / 'summary.json'
     if report and not (mode == 'live' and not o.recorded):
         from launch_scripts.app.report import write_report
+        # A direct or lockstep bag was written and closed by this process: no CRC pass over it
+        # (a live bag comes from the recorder process and is verified).
         figures, png, _ = write_report(folder / 'bag', out_dir=folder, summary=summary,
                                        real_time_factor=sim / wall if wall > 0 else None,
-                                       plot=plot)
+                                       plot=plot, check=mode == 'live')
         summary.update(figures)
     summary['status'], summary['reasons'] = status, reasons  # the report's figures never win
     js.write_text(json.dumps(summary, indent=2) + '\n')

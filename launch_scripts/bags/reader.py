@@ -181,9 +181,12 @@ class BagInfo:
         return '\n'.join(lines)
 
 
-def open_reader(bag: Path) -> AnyReader:
-    """A rosbags AnyReader on a verified bag (call ``.open()`` or use as a context manager)."""
-    check_bag(bag)
+def open_reader(bag: Path, *, check: bool = True) -> AnyReader:
+    """A rosbags AnyReader on a verified bag (call ``.open()`` or use as a context manager).
+    ``check=False`` skips the CRC pass over the files (:func:`check_bag`), for a bag this
+    process has just written and closed."""
+    if check:
+        check_bag(bag)
     return AnyReader([Path(bag)], default_typestore=TYPESTORE)
 
 
@@ -218,11 +221,12 @@ def read_raw(bag: Path, topics: Sequence[str] | None = None
             yield conn.topic, conn.msgtype, timestamp, bytes(raw)
 
 
-def read_decoded(bag: Path, topics: Sequence[str] | None = None
+def read_decoded(bag: Path, topics: Sequence[str] | None = None, *, check: bool = True
                  ) -> dict[str, list[tuple[int, Any]]]:
-    """Topic -> list of ``(timestamp_ns, decoded message)`` (rosbags' typestore classes)."""
+    """Topic -> list of ``(timestamp_ns, decoded message)`` (rosbags' typestore classes);
+    ``check``: as :func:`open_reader`."""
     out: dict[str, list[tuple[int, Any]]] = {}
-    with open_reader(bag) as reader:
+    with open_reader(bag, check=check) as reader:
         conns = [c for c in reader.connections if topics is None or c.topic in topics]
         for conn, timestamp, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
