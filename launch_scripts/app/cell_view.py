@@ -257,9 +257,9 @@ def draw_cell(ax: Any, model: UrdfModel, q: Sequence[float], *, X_WB: Array | No
         X = np.eye(4)
         X[:3, 3] = [0.5 * (x0 + x1), 0.5 * (y0 + y1), top - 0.5 * thick]
         box = _box_faces(X, (x1 - x0, y1 - y0, thick))
-        ax.add_collection3d(Poly3DCollection(box, facecolors=(0.72, 0.74, 0.78, 0.8),
-                                             edgecolors=(0.4, 0.4, 0.45, 1.0), linewidths=0.4),
-                             autolim=False)
+        plate_faces = Poly3DCollection(box, facecolors=(0.72, 0.74, 0.78, 0.8),
+                                       edgecolors=(0.4, 0.4, 0.45, 1.0), linewidths=0.4)
+        ax.add_collection3d(plate_faces, autolim=False)
         pts.append(np.vstack(box))
     if seam_W is not None and len(seam_W) >= 2:
         s = np.asarray(seam_W)
