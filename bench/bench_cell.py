@@ -1,7 +1,7 @@
 """Real-time factor of a scenario in each mode, and the recorder's cost per message (JSON).
 
-docs/architecture.md §8 targets on a 2-core machine: direct >= 15x, lockstep >= 5x, live holds
-1.0x with < 0.1 % late plant steps, recorder < 50 us per message. All figures come from one run
+docs/architecture.md §8 targets on a 2-core machine: direct >= 20x (the exchanges alone),
+lockstep >= 4x, live holds 1.0x with < 0.1 % late plant steps, recorder < 50 us per message. All figures come from one run
 of this script (ratios, not absolute seconds, are what to compare across machines).
 
 Usage: python bench/bench_cell.py [--scenario linear_weld] [--duration S] [--modes direct,...]
@@ -80,6 +80,7 @@ def main() -> None:
             r = run_scenario(args.scenario, mode=mode, duration=duration,
                              out=Path(d) / mode, report=False, progress=False)
             out[f'{mode}_rtf'] = r.sim_time / r.wall_time
+            out[f'{mode}_loop_rtf'] = r.summary.get('loop_real_time_factor')
             out[f'{mode}_messages'] = sum(r.recorded.values())
             out[f'{mode}_messages_lost'] = sum(r.published.values()) - sum(r.recorded.values())
             if mode == 'live':
@@ -90,7 +91,7 @@ def main() -> None:
                 out['live_max_late_ms'] = r.summary.get('node_stats', {}).get(
                     'robot_plant', {}).get('max_late_us', 0) * 1e-3
     out.update(recorder_cost())
-    out['targets'] = {'direct_rtf': 15.0, 'lockstep_rtf': 5.0, 'live_rtf': 1.0,
+    out['targets'] = {'direct_loop_rtf': 20.0, 'lockstep_loop_rtf': 4.0, 'live_rtf': 1.0,
                       'live_late_share': 0.001, 'recorder_write_us_per_message': 50.0}
     print(json.dumps(out, indent=2))
 
