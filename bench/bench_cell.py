@@ -1,8 +1,9 @@
 """Real-time factor of a scenario in each mode, and the recorder's cost per message (JSON).
 
 docs/architecture.md §8 targets on a 2-core machine: direct >= 20x (the exchanges alone),
-lockstep >= 4x, live holds 1.0x with < 0.1 % late plant steps, recorder < 50 us per message. All figures come from one run
-of this script (ratios, not absolute seconds, are what to compare across machines).
+lockstep >= 4x, live holds 1.0x with < 0.1 % late plant steps, recorder < 50 us per message.
+All figures come from one run of this script (ratios, not absolute seconds, are what to compare
+across machines).
 
 Usage: python bench/bench_cell.py [--scenario linear_weld] [--duration S] [--modes direct,...]
 """
