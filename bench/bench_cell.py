@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 
@@ -22,14 +23,25 @@ from launch_scripts.app.run import resolve, run_scenario
 from launch_scripts.bags.catalogue import TOPICS, TYPESTORE
 from launch_scripts.bags.writer import BagWriter
 from launch_scripts.common import cdr
-from launch_scripts.graph.direct import DirectCell, joint_state, JOINTS
+from launch_scripts.graph.description import JOINT_NAMES
+from launch_scripts.graph.direct import DirectGraph
+
+
+def joint_state_msg() -> Any:
+    """A ``sensor_msgs/JointState`` message object of rosbags' type store."""
+    JointState = TYPESTORE.types['sensor_msgs/msg/JointState']
+    Header = TYPESTORE.types['std_msgs/msg/Header']
+    Time = TYPESTORE.types['builtin_interfaces/msg/Time']
+    return JointState(header=Header(stamp=Time(sec=0, nanosec=0), frame_id=''),
+                      name=list(JOINT_NAMES), position=np.full(6, 0.1),
+                      velocity=np.full(6, 0.2), effort=np.full(6, 0.3))
 
 
 def recorder_cost(n: int = 20000) -> dict[str, float]:
     """Cost of writing one raw message into an MCAP bag (BagWriter), and of serialising it
     (rosbags' serialize_cdr of a message object, and launch_scripts.common.cdr from arrays)."""
-    raw = TYPESTORE.serialize_cdr(joint_state(0, [0.1] * 6, [0.2] * 6, [0.3] * 6),
-                                  'sensor_msgs/msg/JointState')
+    msg = joint_state_msg()
+    raw = TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
     with tempfile.TemporaryDirectory() as d:
         w = BagWriter(Path(d) / 'b', {'/joint_states': TOPICS['/joint_states']})
         t0 = time.perf_counter()
@@ -37,13 +49,12 @@ def recorder_cost(n: int = 20000) -> dict[str, float]:
             w.write('/joint_states', k * 4_000_000, raw)
         write_us = (time.perf_counter() - t0) / n * 1e6
         w.close()
-    msg = joint_state(0, [0.1] * 6, [0.2] * 6, [0.3] * 6)
     t0 = time.perf_counter()
     for _ in range(n):
         TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
     ser_us = (time.perf_counter() - t0) / n * 1e6
     # What the direct runner does instead: launch_scripts.common.cdr from the arrays (same bytes).
-    js = cdr.JointStates('', JOINTS)
+    js = cdr.JointStates('', JOINT_NAMES)
     q, v, e = np.full(6, 0.1), np.full(6, 0.2), np.full(6, 0.3)
     assert js.pack(0, q, v, e) == bytes(raw)
     t0 = time.perf_counter()
@@ -57,9 +68,9 @@ def recorder_cost(n: int = 20000) -> dict[str, float]:
 def direct_cores_only(name: str, duration: float) -> float:
     """Real-time factor of the four cores wired directly, without writing a bag."""
     sc = resolve(name, duration=duration)
-    cell = DirectCell(sc.params)
+    cell = DirectGraph(sc.params)
     cell.start()
-    steps = int(round(duration / cell.pp.exchange_period))
+    steps = int(round(duration / cell.master.params.exchange_period))
     t0 = time.perf_counter()
     for _ in range(steps):
         cell.step()

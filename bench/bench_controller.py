@@ -1,4 +1,7 @@
-"""Benchmark of the force controller: design tool and runtime law cost (JSON on stdout)."""
+"""Benchmark of the force controller: design tool and runtime law cost (JSON on stdout).
+
+Usage: python bench/bench_controller.py
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,8 @@
 """Benchmark of the FSW process core: microseconds per process_step and real-time factor at the
-1 kHz reference step, per force model, vibration on and off (JSON on stdout)."""
+1 kHz reference step, per force model, vibration on and off (JSON on stdout).
+
+Usage: python bench/bench_process.py
+"""
 
 from __future__ import annotations
 

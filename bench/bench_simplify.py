@@ -6,6 +6,8 @@ and off) vs Pinocchio crba + rnea; (2) bounding every term of the model with the
 numpy intervals vs mpmath.iv on the same terms and sub-boxes (a subset, extrapolated per
 term); (3) the cost of sampling the scenario trajectories through the trajectory generator
 core (per 4 ms command cycle).
+
+Usage: python bench/bench_simplify.py
 """
 
 from __future__ import annotations

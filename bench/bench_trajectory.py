@@ -1,4 +1,7 @@
-"""Trajectory generator speed: check and per-cycle cost of the scenario programs (JSON out)."""
+"""Trajectory generator speed: check and per-cycle cost of the scenario programs (JSON out).
+
+Usage: python bench/bench_trajectory.py
+"""
 
 from __future__ import annotations
 

@@ -1,7 +1,10 @@
 """Benchmark of the visualisation functions the simulation loop calls: microseconds per /tf
 message (transforms + CDR bytes), per /cell/markers message (markers + CDR bytes, with and
 without the static plate and seam, for several tool path lengths), per tool path step, and the
-share of sim time they take at their default rates (JSON on stdout)."""
+share of sim time they take at their default rates (JSON on stdout).
+
+Usage: python bench/bench_viz.py
+"""
 
 from __future__ import annotations
 

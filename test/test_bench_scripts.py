@@ -1,0 +1,46 @@
+"""The scripts in bench/ still run against today's code (they are not collected as tests, so
+a renamed API would otherwise break them silently)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+import sys
+
+import pytest
+
+BENCH = Path(__file__).resolve().parents[1] / 'bench'
+SCRIPTS = sorted(BENCH.glob('bench_*.py'))
+
+
+def _load(path: Path):
+    spec = importlib.util.spec_from_file_location(f'bench_{path.stem}', path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(BENCH))
+    try:
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(BENCH))
+    return mod
+
+
+def test_bench_folder_has_the_scripts():
+    assert len(SCRIPTS) >= 10
+
+
+@pytest.mark.parametrize('path', SCRIPTS, ids=[p.stem for p in SCRIPTS])
+def test_bench_script_imports_and_has_a_main(path):
+    mod = _load(path)
+    assert callable(getattr(mod, 'main', None)), f'{path.name} has no main()'
+    assert f'bench/{path.name}' in (mod.__doc__ or ''), \
+        f'{path.name}: the docstring shows the command that runs it'
+
+
+def test_bench_cell_measures_a_short_direct_run_and_the_recorder():
+    mod = _load(BENCH / 'bench_cell.py')
+    assert mod.direct_cores_only('short_weld', 0.2) > 0.0
+    cost = mod.recorder_cost(50)
+    assert set(cost) == {'recorder_write_us_per_message', 'serialize_us_per_message',
+                         'cdr_serialize_us_per_message'}
+    assert all(v > 0.0 for v in cost.values())
