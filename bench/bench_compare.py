@@ -1,6 +1,7 @@
 """This tree against another checkout of the project, runs alternated in one session: JSON.
 
     python bench/bench_compare.py --baseline OTHER_CHECKOUT [--repeats 2] [--scenario S]
+        [--modes direct,lockstep,live] [--fresh-clone] [--make-test]
 
 Both checkouts must have their venv (``make install``). For each repeat, in turn for the
 baseline and this tree (B A B A ...: a drift of the machine's speed hits both):
@@ -10,7 +11,13 @@ baseline and this tree (B A B A ...: a drift of the machine's speed hits both):
   it (``loop_real_time_factor`` where the tree reports the exchanges alone, else
   ``sim_time / wall_time``, which includes the cell's construction);
 - ``lockstep``: the same in lockstep mode;
-- ``plant``: each tree's ``bench/bench_plant.py``, its plant core under weld inputs.
+- ``live`` (when listed in ``--modes``): the same in live mode, with the share of late plant
+  steps and the paced real-time factor the summary states;
+- ``plant``: each tree's ``bench/bench_plant.py``, its plant core under weld inputs;
+- ``--fresh-clone``: each tree's committed HEAD cloned into a temporary folder and ``make run``
+  timed there (the install with every build step, then the default run); with
+  ``--make-test`` also ``make test`` in another fresh clone (its exit code and pytest's last
+  line are kept: a tree may fail on this machine and still be timed).
 
 Prints the median of each figure per tree and this tree's over the baseline's. Takes several
 minutes (linear_weld: ~2 x 4 runs of 10-70 s).
@@ -51,7 +58,29 @@ def _run(tree: Path, scenario: str, mode: str) -> dict[str, float]:
     s = json.loads(text[text.index('{'):text.rindex('}') + 1])
     sim = float(s['sim_time'])
     loop = s.get('loop_real_time_factor') or sim / float(s['wall_time'])
-    return {'whole_rtf': sim / whole, 'run_rtf': float(loop), 'whole_s': whole}
+    row = {'whole_rtf': sim / whole, 'run_rtf': float(loop), 'whole_s': whole}
+    if mode == 'live':
+        row['late_step_share'] = float(s.get('late_plant_step_share', float('nan')))
+        row['paced_rtf'] = float(s.get('paced_real_time_factor', float('nan')))
+    return row
+
+
+def _fresh(tree: Path, target: str) -> dict[str, Any]:
+    """``make TARGET`` in a fresh clone of ``tree``'s committed HEAD: seconds, exit code and
+    the last line pytest printed (if any)."""
+    head = subprocess.run(['git', '-C', str(tree), 'rev-parse', 'HEAD'], check=True,
+                          capture_output=True, text=True).stdout.strip()
+    with tempfile.TemporaryDirectory() as tmp:
+        clone = Path(tmp) / 'clone'
+        subprocess.run(['git', 'clone', '-q', '--no-checkout', str(tree), str(clone)],
+                       check=True)
+        subprocess.run(['git', '-C', str(clone), 'checkout', '-q', head], check=True)
+        t0 = time.perf_counter()
+        res = subprocess.run(['make', target], cwd=clone, env=_env(tree), check=False,
+                             capture_output=True, text=True)
+        seconds = time.perf_counter() - t0
+    lines = [ln for ln in res.stdout.splitlines() if ' passed' in ln or ' failed' in ln]
+    return {'s': seconds, 'rc': res.returncode, 'pytest': lines[-1].strip() if lines else ''}
 
 
 def _plant(tree: Path) -> float:
@@ -71,6 +100,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--repeats', type=int, default=2)
     ap.add_argument('--scenario', default='linear_weld')
     ap.add_argument('--modes', default='direct,lockstep')
+    ap.add_argument('--fresh-clone', action='store_true',
+                    help='also time `make run` in a fresh clone of each tree')
+    ap.add_argument('--make-test', action='store_true',
+                    help='with --fresh-clone: also time `make test` in a fresh clone')
     args = ap.parse_args(argv)
     trees = {'baseline': args.baseline.resolve(), 'this': HERE}
     rows: dict[str, dict[str, list[float]]] = {k: {} for k in trees}
@@ -80,13 +113,28 @@ def main(argv: list[str] | None = None) -> int:
                 for key, value in _run(tree, args.scenario, mode).items():
                     rows[name].setdefault(f'{mode}_{key}', []).append(value)
             rows[name].setdefault('plant_weld_rtf', []).append(_plant(tree))
+    fresh: dict[str, dict[str, Any]] = {k: {} for k in trees}
+    if args.fresh_clone:
+        for _ in range(args.repeats):
+            for name, tree in trees.items():
+                rows[name].setdefault('make_run_fresh_s', []).append(_fresh(tree, 'run')['s'])
+        if args.make_test:
+            for name, tree in trees.items():
+                fresh[name] = _fresh(tree, 'test')
+                rows[name]['make_test_fresh_s'] = [fresh[name]['s']]
     out: dict[str, Any] = {'scenario': args.scenario, 'repeats': args.repeats}
     for name in trees:
         out[name] = {k: round(statistics.median(v), 3) for k, v in rows[name].items()}
-    out['this_over_baseline'] = {k: round(out['this'][k] / out['baseline'][k], 3)
-                                 for k in out['this'] if k in out['baseline']}
+        if fresh[name]:
+            out[name]['make_test_rc'] = fresh[name]['rc']
+            out[name]['make_test_pytest'] = fresh[name]['pytest']
+    out['this_over_baseline'] = {
+        k: round(out['this'][k] / out['baseline'][k], 3) for k in rows['this']
+        if k in rows['baseline'] and out['baseline'][k]}
     out['targets'] = {'plant_weld_rtf': 100.0, 'direct_run_rtf': 20.0, 'direct_whole_rtf': 12.0,
-                      'lockstep_run_rtf': 4.0}
+                      'lockstep_run_rtf': 4.0, 'live_whole_rtf': 1.0,
+                      'live_late_step_share': 0.001, 'make_run_fresh_s': 45.0,
+                      'make_test_fresh_s': 'not above the baseline'}
     print(json.dumps(out, indent=2))
     return 0
 
