@@ -9,6 +9,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 UV := $(VENV)/bin/uv
 SCENARIO ?= linear_weld
+VENV_PIP := pip==26.3.1
 
 # Network safety (docs/architecture.md): discovery stays on loopback unless the caller says otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -59,15 +60,25 @@ $(PY):
 	  exit 1
 	fi
 	echo "creating $(VENV) with $$py"
-	"$$py" -m venv $(VENV_FLAGS) $(VENV)
+	"$$py" -m venv --without-pip $(VENV_FLAGS) $(VENV)
 
 # Pinned tool bootstrap: uv resolves and installs the locks in seconds (pip takes a minute).
+# The venv is created without pip (its ensurepip costs ~2.5 s): the base interpreter's pip
+# installs uv into it when it can (pip >= 22.3, --python), else the venv gets pip first.
 $(VENV)/.stamp-uv: $(PY) requirements-bootstrap.txt
-	$(PY) -m pip install -q --disable-pip-version-check --no-compile -r requirements-bootstrap.txt
+	base=$$(sed -n 's/^executable = //p' $(VENV)/pyvenv.cfg)
+	pip_args="install -q --disable-pip-version-check --no-compile -r requirements-bootstrap.txt"
+	if [ -n "$$base" ] && "$$base" -m pip --python $(PY) --version >/dev/null 2>&1; then
+	  "$$base" -m pip --python $(PY) $$pip_args
+	else
+	  $(PY) -m ensurepip -q
+	  $(PY) -m pip $$pip_args
+	fi
 	touch $@
 
 $(VENV)/.stamp-deps: $(VENV)/.stamp-uv $(LOCKS) launch_scripts/fsw_cell_env.pth
-	$(UV) pip install -q --python $(PY) --no-deps $(foreach f,$(LOCKS),-r $(f))
+	# pip too, for the user's own `.venv/bin/pip install` (nothing here needs it).
+	$(UV) pip install -q --python $(PY) --no-deps $(foreach f,$(LOCKS),-r $(f)) $(VENV_PIP)
 	# Defaults for every Python process of this venv: loopback-only discovery and an ament
 	# index that contains the venv (the wheels set neither).
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
@@ -100,6 +111,13 @@ $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
 # The kernels of the source tree, for the tests (see .stamp-pkg).
 $(VENV)/.stamp-kernel-src: $(VENV)/.stamp-pkg
 	$(PY) -m fsw_robot_sim.plant_kernel
+	touch $@
+
+# The robust force controllers of the shipped scenarios into their disk cache
+# (.venv/var/cache/fsw_cell/rst), so the first run does not design one (~1.5 s). From the source
+# tree: the cache key is the content of the design sources, not their path.
+$(VENV)/.stamp-designs: $(VENV)/.stamp-deps $(SOURCES)
+	$(PY) -m launch_scripts.app.warm
 	touch $@
 
 # The tf2_msgs interface package, built the ROS way (ament_cmake + rosidl generators from the
@@ -141,11 +159,12 @@ $(VENV)/.stamp-tf2-msgs: $(VENV)/.stamp-deps $(TF2_MSGS)/CMakeLists.txt $(TF2_MS
 	touch $@
 
 venv: $(PY)
-# The package (with its kernels), the dependencies' bytecode and the interface packages are
-# independent: built side by side (the kernel compilation is single-threaded, the bytecode
-# mostly file writing).
+# The package (with its kernels), the dependencies' bytecode, the controller designs and the
+# interface packages are independent: built side by side (the kernel compilation is
+# single-threaded, the bytecode mostly file writing).
 install: $(VENV)/.stamp-deps
-	@$(MAKE) --no-print-directory -j3 $(VENV)/.stamp-pkg $(VENV)/.stamp-pyc $(INTERFACES)
+	@$(MAKE) --no-print-directory -j4 $(VENV)/.stamp-pkg $(VENV)/.stamp-pyc \
+	  $(VENV)/.stamp-designs $(INTERFACES)
 
 # Foxglove's TypeScript readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by the
 # committed lock file, installed into test/ts_readers/node_modules (git-ignored) for the test
