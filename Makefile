@@ -10,6 +10,8 @@ PY := $(VENV)/bin/python
 UV := $(VENV)/bin/uv
 SCENARIO ?= linear_weld
 VENV_PIP := pip==26.3.1
+# The install's side jobs yield the CPU to the kernel compilation, its longest single job.
+NICE := nice -n 10
 
 # Network safety (docs/architecture.md): discovery stays on loopback unless the caller says otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
@@ -34,7 +36,7 @@ SOURCES := $(shell find fsw_robot_sim fsw_process_model fsw_force_controller lau
              2>/dev/null) \
            setup.py setup.cfg package.xml
 
-.PHONY: all venv install lint test test-only test-fast docs ts-readers run bench urdf clean help
+.PHONY: all venv install install-test lint test test-only test-fast docs ts-readers run bench urdf clean help
 
 help:
 	@echo 'make test   install (if needed), lint, pytest'
@@ -86,12 +88,12 @@ $(VENV)/.stamp-deps: $(VENV)/.stamp-uv $(LOCKS) launch_scripts/fsw_cell_env.pth
 	touch $@
 
 # Bytecode of the dependencies (test folders left out: nothing imports them), so that no process
-# compiles them again at every start (this Makefile sets PYTHONDONTWRITEBYTECODE). Mostly file
-# writing: it runs beside the kernel compilation (install).
+# compiles them again at every start (this Makefile sets PYTHONDONTWRITEBYTECODE); built beside
+# the kernel compilation (install-test).
 $(VENV)/.stamp-pyc: $(VENV)/.stamp-deps
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
-	env -u PYTHONDONTWRITEBYTECODE $(PY) -m compileall -q -j0 -x '/(tests?|testing)/' "$$site" \
-	  >/dev/null
+	env -u PYTHONDONTWRITEBYTECODE $(NICE) $(PY) -m compileall -q -j0 -x '/(tests?|testing)/' \
+	  "$$site" >/dev/null
 	touch $@
 
 $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
@@ -117,7 +119,7 @@ $(VENV)/.stamp-kernel-src: $(VENV)/.stamp-pkg
 # (.venv/var/cache/fsw_cell/rst), so the first run does not design one (~1.5 s). From the source
 # tree: the cache key is the content of the design sources, not their path.
 $(VENV)/.stamp-designs: $(VENV)/.stamp-deps $(SOURCES)
-	$(PY) -m launch_scripts.app.warm
+	$(NICE) $(PY) -m launch_scripts.app.warm
 	touch $@
 
 # The tf2_msgs interface package, built the ROS way (ament_cmake + rosidl generators from the
@@ -146,10 +148,10 @@ $(VENV)/.stamp-tf2-msgs: $(VENV)/.stamp-deps $(TF2_MSGS)/CMakeLists.txt $(TF2_MS
 	mkdir -p "$$build"
 	echo "building tf2_msgs into $(VENV) (cmake, ~10 s; log in $$build)"
 	export PATH="$$prefix/bin:$$PATH" AMENT_PREFIX_PATH="$$prefix"
-	if ! { cmake -S $(TF2_MSGS) -B "$$build" -DCMAKE_INSTALL_PREFIX="$$prefix" \
+	if ! { $(NICE) cmake -S $(TF2_MSGS) -B "$$build" -DCMAKE_INSTALL_PREFIX="$$prefix" \
 	         -DCMAKE_PREFIX_PATH="$$prefix" -DPython3_EXECUTABLE="$$prefix/bin/python" \
 	         -DBUILD_TESTING=OFF -DCMAKE_BUILD_TYPE=Release \
-	       && cmake --build "$$build" -j 2 && cmake --install "$$build"; } \
+	       && $(NICE) cmake --build "$$build" -j 2 && cmake --install "$$build"; } \
 	     >"$$build/build.log" 2>&1; then
 	  tail -n 30 "$$build/build.log" >&2
 	  echo "tf2_msgs build failed; full log: $$build/build.log" >&2
@@ -159,12 +161,17 @@ $(VENV)/.stamp-tf2-msgs: $(VENV)/.stamp-deps $(TF2_MSGS)/CMakeLists.txt $(TF2_MS
 	touch $@
 
 venv: $(PY)
-# The package (with its kernels), the dependencies' bytecode, the controller designs and the
-# interface packages are independent: built side by side (the kernel compilation is
-# single-threaded, the bytecode mostly file writing).
+# The package (with its kernels), the controller designs and the interface packages are
+# independent: built side by side (the kernel compilation is single-threaded and the longest).
+INSTALL := $(VENV)/.stamp-pkg $(VENV)/.stamp-designs $(INTERFACES)
 install: $(VENV)/.stamp-deps
-	@$(MAKE) --no-print-directory -j4 $(VENV)/.stamp-pkg $(VENV)/.stamp-pyc \
-	  $(VENV)/.stamp-designs $(INTERFACES)
+	@$(MAKE) --no-print-directory -j3 $(INSTALL)
+
+# The tests' install adds the dependencies' bytecode (~13 s of CPU; pytest starts many
+# processes, each of which would compile them again) and the source tree's kernels. `make run`
+# leaves the bytecode to its own first imports instead.
+install-test: $(VENV)/.stamp-deps
+	@$(MAKE) --no-print-directory -j4 $(INSTALL) $(VENV)/.stamp-pyc $(VENV)/.stamp-kernel-src
 
 # Foxglove's TypeScript readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by the
 # committed lock file, installed into test/ts_readers/node_modules (git-ignored) for the test
@@ -201,13 +208,14 @@ docs: install
 	$(PY) -m launch_scripts.graph.docs
 
 # Everything but the whole-scenario, colcon, live and subprocess runs (marked slow): < 1 min.
-test-fast: install lint ts-readers $(VENV)/.stamp-kernel-src
+test-fast: install-test lint ts-readers
 	$(PY) -m pytest -q -m 'not slow'
 
-test: install lint ts-readers $(VENV)/.stamp-kernel-src test-only
+test: install-test lint ts-readers test-only
 
+# The run writes the bytecode of what it imports into the venv (not done by `make install`).
 run: install
-	$(VENV)/bin/fsw-cell run $(SCENARIO)
+	env -u PYTHONDONTWRITEBYTECODE $(VENV)/bin/fsw-cell run $(SCENARIO)
 
 bench: install
 	@for b in bench/bench_*.py; do $(PY) $$b; done
