@@ -81,6 +81,15 @@ def cluster(tmp_path):
         assert listening_addresses([p.pid for p in procs]) == {'127.0.0.1'}
         yield address
     finally:
+        if len(procs) == 3:
+            # The scheduler closes its workers and itself (a terminated nanny first waits for
+            # its scheduler, which is being terminated too: ~8 s).
+            from distributed import Client
+            try:
+                with Client(address, timeout='10s') as client:
+                    client.shutdown()
+            except OSError:
+                pass
         for p in reversed(procs):
             p.terminate()
         for p in reversed(procs):
