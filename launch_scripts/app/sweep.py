@@ -87,6 +87,7 @@ import re
 import shutil
 import tempfile
 import time
+from types import MappingProxyType
 from typing import Any, Iterable, Mapping, Sequence
 import zlib
 
@@ -260,14 +261,22 @@ def _number(source: str, where: str, value: Any, *, positive: bool = False) -> f
     return v
 
 
-def node_param_specs() -> dict[str, dict[str, ParamSpec]]:
-    """Node -> parameter name -> spec, from the params dataclasses each node builds."""
-    out: dict[str, dict[str, ParamSpec]] = {}
-    for node in CELL.nodes:
-        out[node.name] = {}
-        for cls, prefix in node.param_classes():
-            out[node.name].update({prefix + k: v for k, v in specs(cls).items()})
-    return out
+def node_param_specs() -> Mapping[str, Mapping[str, ParamSpec]]:
+    """Node -> parameter name -> spec, from the params dataclasses each node builds (worked
+    out once: the graph description does not change while the process runs)."""
+    global _NODE_PARAM_SPECS
+    if _NODE_PARAM_SPECS is None:
+        out: dict[str, Mapping[str, ParamSpec]] = {}
+        for node in CELL.nodes:
+            table: dict[str, ParamSpec] = {}
+            for cls, prefix in node.param_classes():
+                table.update({prefix + k: v for k, v in specs(cls).items()})
+            out[node.name] = MappingProxyType(table)
+        _NODE_PARAM_SPECS = MappingProxyType(out)
+    return _NODE_PARAM_SPECS
+
+
+_NODE_PARAM_SPECS: Mapping[str, Mapping[str, ParamSpec]] | None = None
 
 
 def param_spec(key: str, *, source: str = '', where: str = '') -> ParamSpec:
