@@ -73,7 +73,7 @@ $(VENV)/.stamp-uv: $(PY) requirements-bootstrap.txt
 	if [ -n "$$base" ] && "$$base" -m pip --python $(PY) --version >/dev/null 2>&1; then
 	  "$$base" -m pip --python $(PY) $$pip_args
 	else
-	  $(PY) -m ensurepip -q
+	  $(PY) -m ensurepip
 	  $(PY) -m pip $$pip_args
 	fi
 	touch $@
