@@ -217,8 +217,11 @@ test: install-test lint ts-readers test-only
 run: install
 	env -u PYTHONDONTWRITEBYTECODE $(VENV)/bin/fsw-cell run $(SCENARIO)
 
-bench: install
-	@for b in bench/bench_*.py; do $(PY) $$b; done
+# Every benchmark but bench_compare.py (it needs a second checkout: --baseline).
+bench: install $(VENV)/.stamp-pyc
+	@for b in bench/bench_*.py; do
+	  if [ "$$b" != bench/bench_compare.py ]; then $(PY) $$b; fi
+	done
 
 # The shipped URDF, regenerated from the default robot description (a test fails when stale).
 urdf: install

@@ -39,8 +39,15 @@ from typing import Any
 HERE = Path(__file__).resolve().parents[1]
 
 
+# What this process's own venv put into its environment (its fsw_cell_env.pth) or a calling
+# make: not passed on, so each tree's commands use their own venv's caches and ament index.
+# OPENBLAS_CORETYPE is passed on: both trees then use the same BLAS kernels.
+_NOT_PASSED = ('PYTHONPATH', 'NUMBA_CACHE_DIR', 'AMENT_PREFIX_PATH', 'VIRTUAL_ENV', 'MAKEFLAGS',
+               'MAKELEVEL', 'MFLAGS')
+
+
 def _env(tree: Path) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if k != 'PYTHONPATH'}
+    env = {k: v for k, v in os.environ.items() if k not in _NOT_PASSED}
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     return env
 
@@ -60,16 +67,27 @@ def _run(tree: Path, scenario: str, mode: str) -> dict[str, float]:
     loop = s.get('loop_real_time_factor') or sim / float(s['wall_time'])
     row = {'whole_rtf': sim / whole, 'run_rtf': float(loop), 'whole_s': whole}
     if mode == 'live':
-        row['late_step_share'] = float(s.get('late_plant_step_share', float('nan')))
-        row['paced_rtf'] = float(s.get('paced_real_time_factor', float('nan')))
+        for key, name in (('late_step_share', 'late_plant_step_share'),
+                          ('paced_rtf', 'paced_real_time_factor')):
+            if s.get(name) is not None:   # an older tree may not report it
+                row[key] = float(s[name])
     return row
+
+
+def _head(tree: Path) -> str:
+    """The commit ``tree`` has checked out (``ValueError`` if it is not a git checkout)."""
+    res = subprocess.run(['git', '-C', str(tree), 'rev-parse', 'HEAD'], check=False,
+                         capture_output=True, text=True)
+    if res.returncode != 0:
+        raise ValueError(f'{tree} is not a git checkout (needed by --fresh-clone): '
+                         f'{res.stderr.strip()}')
+    return res.stdout.strip()
 
 
 def _fresh(tree: Path, target: str) -> dict[str, Any]:
     """``make TARGET`` in a fresh clone of ``tree``'s committed HEAD: seconds, exit code and
     the last line pytest printed (if any)."""
-    head = subprocess.run(['git', '-C', str(tree), 'rev-parse', 'HEAD'], check=True,
-                          capture_output=True, text=True).stdout.strip()
+    head = _head(tree)
     with tempfile.TemporaryDirectory() as tmp:
         clone = Path(tmp) / 'clone'
         subprocess.run(['git', 'clone', '-q', '--no-checkout', str(tree), str(clone)],
@@ -106,6 +124,13 @@ def main(argv: list[str] | None = None) -> int:
                     help='with --fresh-clone: also time `make test` in a fresh clone')
     args = ap.parse_args(argv)
     trees = {'baseline': args.baseline.resolve(), 'this': HERE}
+    if args.fresh_clone:
+        for tree in trees.values():
+            try:
+                _head(tree)   # before any measurement: a tree that cannot be cloned fails now
+            except ValueError as exc:
+                print(f'bench_compare: {exc}', file=sys.stderr)
+                return 2
     rows: dict[str, dict[str, list[float]]] = {k: {} for k in trees}
     for _ in range(args.repeats):
         for name, tree in trees.items():
