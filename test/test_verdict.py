@@ -109,12 +109,43 @@ def test_a_second_graph_in_the_domain_is_refused_naming_the_domain(tmp_path):
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    assert out.returncode == 2
-    line = out.stderr.strip().splitlines()[-1]
     domain = os.environ['ROS_DOMAIN_ID']
-    assert line.startswith(f'fsw-cell run: error: another ROS graph is running in ROS_DOMAIN_ID='
-                           f'{domain}: /clock has 2 publishers, this run 1'), line
+    why = (f'another ROS graph is running in ROS_DOMAIN_ID={domain}: /clock has 2 publishers, '
+           'this run 1')
     assert 'Traceback' not in out.stderr
+    if out.returncode == 2:   # discovered before the start: refused (the usual case)
+        line = out.stderr.strip().splitlines()[-1]
+        assert line.startswith(f'fsw-cell run: error: {why}'), line
+    else:   # discovered only during the run (a slow discovery): the run failed, saying why
+        assert out.returncode == 1, out.stdout + out.stderr
+        summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+        assert summary['status'] == 'failed'
+        assert any(r.startswith(why) for r in summary['reasons']), summary['reasons']
+
+
+def test_a_graph_the_start_check_missed_fails_the_lockstep_run_at_its_end(
+        tmp_path, monkeypatch):
+    from launch_scripts.app.run import run_scenario
+    from launch_scripts.graph import lockstep
+    from rosgraph_msgs.msg import Clock
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = Node('other_graph_clock', context=ctx)
+    node.create_publisher(Clock, '/clock', qos.CLOCK)
+    # As if discovery had not reached the other graph yet when the run started.
+    monkeypatch.setattr(lockstep, 'refuse_foreign_graph', lambda *a: None)
+    try:
+        r = run_scenario('short_weld', mode='lockstep', duration=0.5, out=tmp_path / 'run',
+                         report=False, progress=False)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    assert r.summary['status'] == 'failed'
+    domain = os.environ['ROS_DOMAIN_ID']
+    assert any(f'another ROS graph is running in ROS_DOMAIN_ID={domain}: /clock has 2 '
+               'publishers, this run 1' in x and 'seen at the end of the run' in x
+               for x in r.summary['reasons']), r.summary['reasons']
+    assert exit_code(r.summary['status']) == 1
 
 
 @pytest.mark.parametrize('args,text', [

@@ -15,7 +15,7 @@ import time
 from typing import Any
 
 from launch_scripts.bags.catalogue import TOPICS, topics_of
-from launch_scripts.graph.lockstep import ForeignGraphError, refuse_foreign_graph
+from launch_scripts.graph.lockstep import FOREIGN_LOOK, ForeignGraphError, refuse_foreign_graph
 from launch_scripts.graph.outcome import RunOutcome
 from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
@@ -90,7 +90,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     died: list[str] = []
     try:
         # Another graph in this domain would mix its messages into this run: look first.
-        seen_until = time.monotonic() + 1.0
+        seen_until = time.monotonic() + FOREIGN_LOOK
         while time.monotonic() < seen_until:
             ex.spin_once(timeout_sec=0.05)
         clash = sorted(set(watcher.get_node_names()) & ({'bag_recorder'} | set(graph.names)))

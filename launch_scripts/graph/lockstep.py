@@ -128,26 +128,34 @@ class LockstepRunner:
         self.executor.shutdown()
 
 
+FOREIGN_LOOK = 1.0   # [s] how long discovery may take before another graph is looked for
+
+
 class ForeignGraphError(RuntimeError):
     """Another graph publishes this graph's topics in the same ROS domain."""
 
 
-def refuse_foreign_graph(node: Node, expected: dict[str, int]) -> None:
-    """Refuse to run next to another graph: ``expected`` is topic -> publishers of this run.
-
-    Its messages would reach this run's nodes and recorder. The message names the domain and how
-    to choose another one.
-    """
+def foreign_graph(node: Node, expected: dict[str, int]) -> str | None:
+    """Why another graph is in this domain, or None: ``expected`` is topic -> publishers of
+    this run. The text names the domain and how to choose another one."""
     import os
     domain = int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
     for topic, n in expected.items():
         have = node.count_publishers(topic)
         if have > n:
             other = 1 + (domain % 100)
-            raise ForeignGraphError(
-                f'another ROS graph is running in ROS_DOMAIN_ID={domain}: {topic} has {have} '
-                f'publishers, this run {n}; stop it or run this one in another domain '
-                f'(e.g. ROS_DOMAIN_ID={other} fsw-cell run ...)')
+            return (f'another ROS graph is running in ROS_DOMAIN_ID={domain}: {topic} has {have} '
+                    f'publishers, this run {n}; stop it or run this one in another domain '
+                    f'(e.g. ROS_DOMAIN_ID={other} fsw-cell run ...)')
+    return None
+
+
+def refuse_foreign_graph(node: Node, expected: dict[str, int]) -> None:
+    """Refuse to run next to another graph (:func:`foreign_graph`): its messages would reach
+    this run's nodes and recorder."""
+    text = foreign_graph(node, expected)
+    if text is not None:
+        raise ForeignGraphError(text)
 
 
 def _node_kwargs(ctx: Any, params: dict[str, Any], *, sim_time: bool = True
@@ -183,8 +191,10 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
     ctx = Context()
     # Ctrl-C must reach the step loop (rclpy's own handler would shut the context down).
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
+    discovering_since = time.monotonic()   # the context's DDS participant exists from here
     nodes: list[Any] = []
     interrupted = False
+    died: list[str] = []
     sim = 0.0
     graph = sc.graph
     catalogue = topics_of(graph)
@@ -217,8 +227,12 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
         plant = master[0]
         runner = LockstepRunner(ctx, nodes, advance=plant.advance, executor=executor)
         runner.wait_for_discovery()
-        refuse_foreign_graph(plant, {t: len(runner.tally.publishers.get(t, ()))
-                                     for t in catalogue})
+        # Another graph's participants are discovered by the middleware's own threads: give
+        # them FOREIGN_LOOK seconds from the context's start (mostly spent building the nodes
+        # already) before looking.
+        time.sleep(max(0.0, discovering_since + FOREIGN_LOOK - time.monotonic()))
+        expected = {t: len(runner.tally.publishers.get(t, ())) for t in catalogue}
+        refuse_foreign_graph(plant, expected)
         plant.publish_initial()
         runner.spin_until_quiescent()
         period = plant.block.params.exchange_period
@@ -238,6 +252,11 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
                 bar.update(sim)
         loop = time.perf_counter() - t0
         bar.close(sim)
+        # Discovered only during the run (a slow discovery, or started meanwhile): the run
+        # fails rather than passing for a clean one.
+        late = foreign_graph(plant, expected)
+        if late is not None:
+            died.append(f'{late} (seen at the end of the run)')
         runner.shutdown()
         stats, errors, faults = block_reports((n.get_name(), n.block) for n in nodes)
         for node in nodes:
@@ -249,5 +268,5 @@ def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,
         rclpy.try_shutdown(context=ctx)
     recorded = dict(writer.counts)
     published = {t: n for t, n in published.items() if t in wanted}
-    return RunOutcome(published, recorded, interrupted, sim, stats, errors, faults,
+    return RunOutcome(published, recorded, interrupted, sim, stats, errors, faults, died,
                       loop_wall_time=loop)

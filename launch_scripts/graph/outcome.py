@@ -23,7 +23,8 @@ class RunOutcome:
     errors, faults : dict
         Node -> the errors and faults its block reported (``launch_scripts.common.block``).
     died : list of str
-        Node processes that exited before the end, with why (live mode).
+        What ended the run as failed outside the blocks: node processes that exited before the
+        end, with why (live mode), another graph found in the domain during the run.
     loop_wall_time : float
         Wall time [s] of the exchanges alone, from t = 0 to the last one (start-up and shutdown
         excluded; 0 where not measured).
