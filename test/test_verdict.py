@@ -104,7 +104,9 @@ def test_a_second_graph_in_the_domain_is_refused_naming_the_domain(tmp_path):
     from rosgraph_msgs.msg import Clock
     node.create_publisher(Clock, '/clock', qos.CLOCK)
     try:
-        out = _cli('run', 'short_weld', '--duration', '1', '--out', str(tmp_path / 'run'), '-q',
+        # 8 s of sim time (~2 s of wall time in lockstep): a discovery that misses the start
+        # (DDS re-announces a participant every few seconds) is caught by the end of the run.
+        out = _cli('run', 'short_weld', '--duration', '8', '--out', str(tmp_path / 'run'), '-q',
                    '--no-report')
     finally:
         node.destroy_node()
