@@ -25,7 +25,7 @@ from fsw_force_controller.design import DesignSpec
 from fsw_force_controller.law import controller_init, controller_reset, controller_step
 from fsw_force_controller.law import ControllerParams, runtime_rst
 from fsw_force_controller.loop_model import LoopParams
-from launch_scripts.common.block import Block, Held, Out
+from launch_scripts.common.block import Block, finite, Held, Out
 
 
 class ControllerBlock(Block):
@@ -56,10 +56,11 @@ class ControllerBlock(Block):
                 self.drop('stale', f'/ft_sensor/wrench stamped {ns * 1e-9:.6f} s, not after '
                           f'the last computation at {self.done_ns * 1e-9:.6f} s')
                 return []
-            if not np.all(np.isfinite(value)):
-                self.drop('nan', f'/ft_sensor/wrench: NaN/inf sample {value.tolist()}')
+            vals = value.tolist()
+            if not finite(vals):
+                self.drop('nan', f'/ft_sensor/wrench: NaN/inf sample {vals}')
                 return []
-            if float(np.abs(value[:3]).max()) > self.params.sensor_force_max:
+            if max(map(abs, vals[:3])) > self.params.sensor_force_max:
                 self.drop('range', f'/ft_sensor/wrench: force {value[:3].tolist()} N beyond '
                           f'sensor_force_max {self.params.sensor_force_max:g} N')
                 return []

@@ -8,12 +8,13 @@ Ports (topics in ``launch_scripts.graph.description``):
   time); ``tcp_pose_nominal`` (the motor-side pose): triggers the nominal and compensated
   plunge depths at ``t`` once the force at ``t`` is known (either arrival order);
   ``spindle_speed`` [rad/s] (event): the newest value stamped strictly before ``t``;
-- out at ``t``: ``wrench`` (tool frame, about the pin tip [N, N·m]), ``contact_jacobian``
-  (``[k_d N/m, c_d N·s/m, n_x, n_y, n_z, stamp_ns]``), ``plunge_depth`` [m],
-  ``tool_temperature`` [°C], ``plunge_depth_nominal`` and ``plunge_depth_compensated`` [m]
-  (thesis §4.5 methods 2 and 3), and on change ``phase`` and ``fault`` (the latched fault text);
-  once (at the first computation) ``tf_static`` (world -> workpiece, ``workpiece.X_WP``) and
-  every ``markers.period`` ``markers`` (``fsw_process_model.markers``: the plate with its surface
+- out at ``t``, in this order: ``wrench`` (tool frame, about the pin tip [N, N·m]),
+  ``contact_jacobian`` (``[k_d N/m, c_d N·s/m, n_x, n_y, n_z, stamp_ns]``), ``plunge_depth``
+  [m], ``tool_temperature`` [°C], on change ``phase`` and ``fault`` (the latched fault text),
+  then ``plunge_depth_nominal`` and ``plunge_depth_compensated`` [m] (thesis §4.5 methods 2
+  and 3; the node published them in this order before the blocks existed); once (at the
+  first computation) ``tf_static`` (world -> workpiece, ``workpiece.X_WP``) and every
+  ``markers.period`` ``markers`` (``fsw_process_model.markers``: the plate with its surface
   profile, the programmed seam of ``trajectory.program``, the tool path, the axial-force arrow,
   the plunge depth; the static part in the first message and then once a second).
 
@@ -39,7 +40,7 @@ from fsw_robot_sim.seam import weld_seam
 from fsw_robot_sim.tf_tree import transform_values
 from fsw_robot_sim.trajectory import TrajectoryNodeParams
 from launch_scripts.common import cdr
-from launch_scripts.common.block import Block, Held, Out
+from launch_scripts.common.block import Block, finite, Held, Out
 
 _STATIC_EVERY_NS = 1_000_000_000   # the markers' static part: again once a second
 
@@ -82,17 +83,18 @@ class ProcessBlock(Block):
 
     def _checked_pose(self, value: Any, what: str) -> tuple[Any, Any] | None:
         p, quat = value
-        if not math.isfinite(float(np.sum(p))):
-            self.drop('nan', f'{what}: position {np.asarray(p).tolist()} is not finite')
+        pl = p.tolist()
+        if not finite(pl):
+            self.drop('nan', f'{what}: position {pl} is not finite')
             return None
-        if math.hypot(*p) > self.params.input_position_max:
-            self.drop('range', f'{what}: |position| {math.hypot(*p):.4g} m beyond '
+        if math.hypot(*pl) > self.params.input_position_max:
+            self.drop('range', f'{what}: |position| {math.hypot(*pl):.4g} m beyond '
                       f'input_position_max {self.params.input_position_max:g} m')
             return None
         try:
             R = rot_from_unit_quat(quat, f'{what} orientation')
         except ValueError as exc:
-            self.drop('nan' if not math.isfinite(float(np.sum(quat))) else 'range', str(exc))
+            self.drop('range' if finite(quat) else 'nan', str(exc))
             return None
         return p, R
 
@@ -104,10 +106,11 @@ class ProcessBlock(Block):
             self._pose[ns] = (pose[0], value[1], pose[1])
             return self._try(ns)
         if port == 'tcp_twist':
-            if not math.isfinite(float(np.sum(value))):
-                self.drop('nan', f'/tcp_twist: {np.asarray(value).tolist()} is not finite')
+            vals = value.tolist()
+            if not finite(vals):
+                self.drop('nan', f'/tcp_twist: {vals} is not finite')
                 return []
-            v, w = math.hypot(*value[:3]), math.hypot(*value[3:])
+            v, w = math.hypot(*vals[:3]), math.hypot(*vals[3:])
             if v > self.params.input_speed_max or w > self.params.input_angular_speed_max:
                 self.drop('range', f'/tcp_twist: speed {v:.4g} m/s, angular speed {w:.4g} rad/s '
                           f'beyond input_speed_max {self.params.input_speed_max:g} m/s / '
@@ -164,6 +167,13 @@ class ProcessBlock(Block):
             ('contact_jacobian', ns, np.array([out.k_d, out.c_d, n[0], n[1], n[2], float(ns)])),
             ('plunge_depth', ns, float(out.plunge_depth)),
             ('tool_temperature', ns, (out.temperature - 273.15, 0.0))]
+        if out.phase != self.phase:
+            self.phase = out.phase
+            outs.append(('phase', ns, out.phase))
+        if out.fault is not None and out.fault != self.fault_text:
+            self.fault_text = out.fault
+            self.fault('process', f'process fault at {ns * 1e-9:.3f} s: {out.fault}')
+            outs.append(('fault', ns, out.fault))
         self._force = {ns: out.force_axial}
         outs += self._try_nominal(ns)
         if not self._static_sent:
@@ -176,13 +186,6 @@ class ProcessBlock(Block):
                 self._scene, self.markers, stamp_ns=ns, path=self._path, p_WT=p,
                 z_T_W=R[:, 2], force_axial=float(out.force_axial),
                 depth=float(out.plunge_depth), include_static=ns % _STATIC_EVERY_NS == 0)))
-        if out.phase != self.phase:
-            self.phase = out.phase
-            outs.append(('phase', ns, out.phase))
-        if out.fault is not None and out.fault != self.fault_text:
-            self.fault_text = out.fault
-            self.fault('process', f'process fault at {ns * 1e-9:.3f} s: {out.fault}')
-            outs.append(('fault', ns, out.fault))
         return outs
 
     def _try_nominal(self, ns: int) -> list[Out]:

@@ -32,22 +32,13 @@ from fsw_robot_sim.plant import PlantNodeParams, PlantOutputs, PlantParams, Proc
 from fsw_robot_sim.tf_tree import DYNAMIC_FRAMES, dynamic_transforms, tf_tree
 from fsw_robot_sim.urdf import urdf_xml
 from launch_scripts.common import cdr
-from launch_scripts.common.block import Block, Held, Out
+from launch_scripts.common.block import Block, finite, Held, Out, within
 
 _JAC_KEPT = 8   # linearisations kept by stamp, waiting for their wrench
 # A setpoint beyond the joint limits is clamped (and counted); this far beyond, it is no setpoint.
 _Q_SLACK = 0.5   # [rad]
 _V_SLACK = 10.0  # [1] times v_max
 _K_MAX = 1.0e12  # [N/m, N*s/m] bound of a contact stiffness or damping (a steel block ~1e10)
-
-
-def _finite(value: Any, n: int) -> bool:
-    # sum() is finite iff every element is (inf - inf gives nan)
-    return len(value) == n and math.isfinite(sum(value.tolist()))
-
-
-def _within(values: list[float], lo: list[float], hi: list[float]) -> bool:
-    return all(a <= x <= b for x, a, b in zip(values, lo, hi))
 
 
 class PlantBlock(Block):
@@ -82,19 +73,19 @@ class PlantBlock(Block):
     def on_input(self, port: str, ns: int, value: Any) -> list[Out]:
         if port == 'command':
             q, v, _ = value
-            if not _finite(q, 6) or (len(v) and not _finite(v, 6)):
+            if not finite(q, 6) or (len(v) and not finite(v, 6)):
                 self.drop('nan', f'/joint_command: position {np.asarray(q).tolist()} velocity '
                           f'{np.asarray(v).tolist()} must be 6 finite values')
                 return []
-            if not _within(q.tolist(), self._q_lo, self._q_hi) or (
-                    len(v) and not _within(v.tolist(), self._v_lo, self._v_hi)):
+            if not within(q.tolist(), self._q_lo, self._q_hi) or (
+                    len(v) and not within(v.tolist(), self._v_lo, self._v_hi)):
                 self.drop('range', f'/joint_command: position {np.asarray(q).tolist()} or '
                           f'velocity {np.asarray(v).tolist()} far beyond the joint limits (more '
                           f'than {_Q_SLACK} rad, {_V_SLACK}x v_max)')
                 return []
             self._cmd.put(ns, JointCommand(t=ns * 1e-9, q=q, v=v if len(v) else np.zeros(6)))
         elif port == 'wrench':
-            if not _finite(value, 6):
+            if not finite(value, 6):
                 self.drop('nan', f'/fsw/wrench: {np.asarray(value).tolist()} is not finite')
                 return []
             w = value.tolist()
@@ -106,7 +97,7 @@ class PlantBlock(Block):
                 return []
             self._wrench.put(ns, value)
         elif port == 'contact_jacobian':
-            if not _finite(value, 6):
+            if not finite(value, 6):
                 self.drop('nan', f'/fsw/contact_jacobian: {np.asarray(value).tolist()} must be '
                           '6 finite values')
                 return []

@@ -22,7 +22,6 @@ has a motor state (a refused program never moves; :attr:`TrajectoryBlock.refused
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -32,7 +31,7 @@ from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import check_program, trajectory_init, trajectory_start
 from fsw_robot_sim.trajectory import trajectory_step, TrajectoryNodeParams, TrajectoryParams
 from fsw_robot_sim.trajectory import TrajectoryState
-from launch_scripts.common.block import Block, Held, Out
+from launch_scripts.common.block import Block, finite, Held, Out, within
 
 
 _ZERO3 = np.zeros(3)
@@ -59,6 +58,8 @@ class TrajectoryBlock(Block):
         self._motor: Held[Any] = Held()
         self._comp: Held[Any] = Held()
         self._last_clock = -1
+        self._q_lo = [x - _Q_SLACK for x in robot.q_min]
+        self._q_hi = [x + _Q_SLACK for x in robot.q_max]
         if node_params.start_from == 'q_start':
             self._plan(np.array(node_params.q_start), raise_errors=True)
 
@@ -99,22 +100,22 @@ class TrajectoryBlock(Block):
             return self._cycle(ns)
         if port in ('correction', 'compensation'):
             what = '/rsi/correction' if port == 'correction' else '/deflection/correction'
-            if not math.isfinite(float(np.sum(value))):
-                self.drop('nan', f'{what}: {value.tolist()} is not finite')
+            vals = value.tolist()
+            if not finite(vals):
+                self.drop('nan', f'{what}: {vals} is not finite')
                 return []
-            if float(np.abs(value).max()) > self.params.correction_input_max:
+            if max(map(abs, vals)) > self.params.correction_input_max:
                 self.drop('range', f'{what}: {value.tolist()} m beyond correction_input_max '
                           f'{self.params.correction_input_max:g} m')
                 return []
             (self._corr if port == 'correction' else self._comp).put(ns, value)
         elif port == 'motor_states':
             q = value[0]
-            if len(q) != 6 or not math.isfinite(float(np.sum(q))):
+            if not finite(q, 6):
                 self.drop('nan', f'/motor_states.position: {np.asarray(q).tolist()} must be 6 '
                           'finite values')
                 return []
-            if (np.any(q < np.array(self.robot.q_min) - _Q_SLACK)
-                    or np.any(q > np.array(self.robot.q_max) + _Q_SLACK)):
+            if not within(q.tolist(), self._q_lo, self._q_hi):
                 self.drop('range', f'/motor_states.position: {q.tolist()} beyond the joint '
                           f'limits by more than {_Q_SLACK} rad')
                 return []

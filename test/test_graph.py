@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from mcap.reader import make_reader
 import numpy as np
 import pytest
 
@@ -211,3 +212,50 @@ def test_codec_refuses_a_wrong_frame_wrong_names_and_truncated_bytes_naming_the_
     five = js.encode(0, (np.zeros(5), np.zeros(6), ()))
     with pytest.raises(BadMessage, match='position: expected 6 values, got 5'):
         js.decode(five)
+
+
+# --- the order of messages in a bag ----------------------------------------------------------
+
+def _file_order(bag):
+    """``(topic, log_time)`` of every message of ``bag`` in the order of the file."""
+    with open(next(bag.glob('*.mcap')), 'rb') as f:
+        return [(ch.topic, msg.log_time)
+                for _, ch, msg in make_reader(f).iter_messages(log_time_order=False)]
+
+
+def test_the_process_publishes_phase_before_the_nominal_depths_and_direct_writes_it_after(
+        tmp_path):
+    # The process block's order is the process node's from before the blocks (lockstep bags
+    # record publication order); the direct runner writes the event topics an input causes
+    # after its other outputs, as the direct runner of then did. Both bags of before and after
+    # the graph description then have every message in the same place.
+    sc = load_scenario('short_weld').replace(duration=0.1)
+    block = CELL.node('fsw_process').build_block(sc.params['fsw_process'])
+    quat = np.array([1.0, 0.0, 0.0, 0.0])   # tool z pointing down
+    p = np.array([0.5, 0.0, 0.2])
+    assert block.on_input('tcp_pose_nominal', 0, (p, quat)) == []
+    assert block.on_input('tcp_pose', 0, (p, quat)) == []
+    ports = [port for port, _, _ in block.on_input('tcp_twist', 0, np.zeros(6))]
+    assert ports.index('phase') < ports.index('plunge_depth_nominal') < ports.index(
+        'plunge_depth_compensated')
+
+    run_direct(sc, tmp_path / 'bag', progress=False)
+    order = _file_order(tmp_path / 'bag')
+    at0 = [topic for topic, ns in order if ns == 0]
+    assert at0.index('/fsw/plunge_depth_compensated') < at0.index('/fsw/phase')
+    # The rule, for every node and stamp: its event topics come after its other outputs
+    # (topics of several producers, /tf_static, do not say which node wrote them).
+    event = {t.name: t.qos == 'event' for t in CELL.topics}
+    last_stream: dict[tuple[str, int], int] = {}
+    first_event: dict[tuple[str, int], int] = {}
+    for i, (topic, ns) in enumerate(order):
+        if CELL.topic(topic).multi:
+            continue
+        key = (CELL.producer(topic), ns)
+        if event[topic]:
+            first_event.setdefault(key, i)
+        else:
+            last_stream[key] = i
+    assert {('robot_plant', 0), ('fsw_process', 0)} <= set(first_event)
+    for key, i in first_event.items():
+        assert last_stream.get(key, -1) < i, key

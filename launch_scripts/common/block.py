@@ -25,6 +25,7 @@ reports with :meth:`Block.fail`, a latched fault with :meth:`Block.fault`; the r
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
 from typing import Any, Callable, Generic, TypeVar
 
 from launch_scripts.common.paramspec import param
@@ -112,6 +113,19 @@ class Held(Generic[V]):
         self.taken = -1
 
 
+def finite(values: Any, n: int | None = None) -> bool:
+    """Whether ``values`` (a 1-D array or sequence of floats) are all finite (and ``n`` of
+    them, when given): their sum is finite exactly when every element is (inf - inf is NaN;
+    an overflow of finite values counts as not finite, as ``np.sum`` would give it)."""
+    vals = values.tolist() if hasattr(values, 'tolist') else list(values)
+    return (n is None or len(vals) == n) and math.isfinite(sum(vals))
+
+
+def within(values: list[float], lo: list[float], hi: list[float]) -> bool:
+    """Whether every ``values[i]`` lies in ``[lo[i], hi[i]]``."""
+    return all(a <= x <= b for x, a, b in zip(values, lo, hi))
+
+
 @dataclass(frozen=True)
 class InputParams:
     """How a node screens the stamps of its inputs (the node adapter's, not the block's)."""
@@ -194,4 +208,4 @@ class Block:
         return out
 
 
-__all__ = ['Block', 'Held', 'Out']
+__all__ = ['Block', 'finite', 'Held', 'Out', 'within']

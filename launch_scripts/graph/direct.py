@@ -11,7 +11,11 @@ One exchange period:
 
 By the stamp rule (``launch_scripts.common.block``) the order of delivery never changes a
 number, so a direct run and a lockstep run give the same messages; the fixed order makes a
-direct bag byte-identical from run to run. Messages are encoded (the topics' codecs) only for
+direct bag byte-identical from run to run. Of the outputs one input causes, the event topics'
+(QoS ``event``: phase, fault, program events, static transforms) are written after the others,
+as the direct runner did before the blocks existed (with the process block's order, which is
+the process node's of then, direct and lockstep bags are the same files as before). Messages
+are encoded (the topics' codecs) only for
 the topics that are written to the bag; a topic nobody records costs its routing only. An
 event message (no stamp) is stamped with the sim time of the round that published it, which is
 what a receiving node's clock reads in lockstep.
@@ -97,13 +101,15 @@ class DirectGraph:
         for spec in graph.nodes:
             for i in spec.inputs:
                 consumers.setdefault(i.topic, []).append((index[spec.name], i.port))
-        # (node, output port) -> (topic, encoder if recorded, [(consumer index, input port)]):
-        # the routing worked out once.
-        self._plan: dict[tuple[str, str], tuple[str, Any, list[tuple[int, str]]]] = {}
+        # (node, output port) -> (topic, encoder if recorded, event topic,
+        # [(consumer index, input port)]): the routing worked out once.
+        self._plan: dict[tuple[str, str], tuple[str, Any, bool, list[tuple[int, str]]]] = {}
         for spec in graph.nodes:
             for o in spec.outputs:
-                enc = codec(catalogue[o.topic]).encode if o.topic in recorded else None
-                self._plan[spec.name, o.port] = (o.topic, enc, consumers.get(o.topic, []))
+                top = catalogue[o.topic]
+                enc = codec(top).encode if o.topic in recorded else None
+                self._plan[spec.name, o.port] = (o.topic, enc, top.qos == 'event',
+                                                 consumers.get(o.topic, []))
         self._batch = _Batch(writer) if writer is not None else None
         self._write = self._batch.write if self._batch is not None else _no_write
         self.notes: list[tuple[str, str, str]] = []   # (node, level, text)
@@ -128,20 +134,26 @@ class DirectGraph:
         return int(self.master.t_ns)
 
     def _emit(self, node: str, outs: list[Out], inbox: list[list[Any]]) -> bool:
-        """Write ``node``'s outputs to the bag and into the consumers' inboxes; whether any
-        consumer got one."""
+        """Write ``node``'s outputs to the bag (the event topics' after the others, module
+        docstring) and into the consumers' inboxes; whether any consumer got one."""
         plan, write = self._plan, self._write
         routed = False
+        events: list[tuple[str, int, bytes]] = []
         for port, ns, value in outs:
             entry = plan.get((node, port))
             if entry is None:  # an optional output this run does not publish
                 continue
-            topic, enc, targets = entry
+            topic, enc, event, targets = entry
             if enc is not None:
-                write(topic, ns, enc(ns, value))
+                if event:
+                    events.append((topic, ns, enc(ns, value)))
+                else:
+                    write(topic, ns, enc(ns, value))
             for k, in_port in targets:
                 inbox[k].append((in_port, ns, value))
                 routed = True
+        for topic, ns, raw in events:
+            write(topic, ns, raw)
         return routed
 
     def _deliver(self, inbox: list[list[Any]]) -> None:
