@@ -44,3 +44,14 @@ def test_bench_cell_measures_a_short_direct_run_and_the_recorder():
     assert set(cost) == {'recorder_write_us_per_message', 'serialize_us_per_message',
                          'cdr_serialize_us_per_message'}
     assert all(v > 0.0 for v in cost.values())
+
+
+def test_bench_blocks_times_every_block_the_bag_and_the_routing():
+    out = _load(BENCH / 'bench_blocks.py').breakdown('short_weld', 0.2)
+    parts = out['parts_us']
+    nodes = {'robot_plant', 'trajectory_generator', 'fsw_process', 'force_controller'}
+    assert {f'block {n}' for n in nodes} | {'block robot_plant advance', 'bag encode',
+                                            'bag write'} == set(parts)
+    assert all(v > 0.0 for v in parts.values())
+    assert out['exchanges'] == 50
+    assert 0.0 < out['routing_us'] < out['total_us']
