@@ -12,7 +12,9 @@ offset beyond the wrist centre. Each joint follows Khalil–Kleinfinger:
 The inverse geometric model is closed form for this structure (α = 0, −π/2, 0, −π/2, +π/2,
 −π/2; d1 = r2 = r3 = 0; spherical wrist d5 = d6 = r5 = r6 = 0) and returns the 8 solutions
 shoulder (front/back) × elbow (up/down) × wrist (flip/no flip). Configuration selection follows
-KUKA's Status/Turn words or the nearest solution to a seed. The Jacobian is the geometric one
+KUKA's Status/Turn words or the nearest solution to a seed; the nearest-to-a-seed path of
+the per-cycle generator is compiled (:mod:`fsw_robot_sim.kinematics_kernel`), :func:`ik_batch`
+is the vectorised numpy reference it is tested against. The Jacobian is the geometric one
 at the tool origin, linear and angular parts expressed in world (Pinocchio's
 LOCAL_WORLD_ALIGNED): ``V_WT = J(q) q̇``, ``V_WT = [vx, vy, vz, wx, wy, wz]``.
 
@@ -542,93 +544,48 @@ def ik(km: KinematicModel, X_WT: Array, *, q_seed: Array | None = None,
     return out
 
 
+_KK: Any = None
+
+
+def _kernel() -> Any:
+    """:mod:`fsw_robot_sim.kinematics_kernel`, imported at the first IGM call (numba's import
+    takes ~0.4 s, which processes that never solve one need not pay)."""
+    global _KK
+    if _KK is None:
+        from fsw_robot_sim import kinematics_kernel
+        _KK = kinematics_kernel
+    return _KK
+
+
 def _ik_one(km: KinematicModel, X_WT: Array) -> tuple[Array, NDArray[np.bool_]]:
-    """The 8 branches of one pose with scalar math (the per-cycle path of the generator).
+    """The 8 branches of one pose with the per-cycle kernel (the generator's path).
 
     Same equations and branch order as :func:`ik_batch`; returns ``(q (8, 6), valid (8,))``.
     """
-    sols = _ik_scalar(km, X_WT)
+    c, off, _, _, _ = _ik_arrays(km)
+    qs = np.empty((8, 6))
+    ks = np.empty(8, dtype=np.int64)
+    n = _kernel().ik_branches(_flange_rows(km, X_WT), c, off, -1, qs, ks)
     q = np.zeros((8, 6))
     valid = np.zeros(8, dtype=bool)
-    for k, th in sols:
-        q[k] = th
-        valid[k] = True
+    q[ks[:n]] = qs[:n]
+    valid[ks[:n]] = True
     return q, valid
 
 
-def _ik_scalar(km: KinematicModel, X_WT: Array, only: tuple[int, int, int] | None = None
-               ) -> list[tuple[int, list[float]]]:
-    """Valid branches ``(k, q wrapped to (−π, π])`` of one pose, in plain floats.
-
-    ``only = (shoulder, elbow, wrist)`` restricts the solution to that one branch.
-    """
-    X_06 = km.X_0W @ X_WT @ _inv_X6T(km)
-    (m00, m01, m02, wx), (m10, m11, m12, wy), (m20, m21, m22, wz) = X_06[:3].tolist()
-    d2, d3, d4, r4, r1, L, phi, ca2, sa2, ca4, sa4, off = _ik_constants(km)
-    rho_abs = math.hypot(wx, wy)
-    z = wz - r1
-    out: list[tuple[int, list[float]]] = []
-    shoulders, elbows, wrists = ((0, 1), (0, 1), (0, 1)) if only is None else \
-        ((only[0],), (only[1],), (only[2],))
-    for sh in shoulders:
-        sgn = 1.0 - 2.0 * sh
-        th1 = math.atan2(sgn * wy, sgn * wx)
-        c1, s1 = math.cos(th1), math.sin(th1)
-        rho = sgn * rho_abs - d2
-        K = (rho * rho + z * z - d3 * d3 - L * L) / (2.0 * d3 * L)
-        if abs(K) > 1.0 + 1e-9:
-            continue
-        acosK = math.acos(max(-1.0, min(1.0, K)))
-        for el in elbows:
-            th3 = (1.0 - 2.0 * el) * acosK - phi
-            c3, s3 = math.cos(th3), math.sin(th3)
-            Xa = d3 + d4 * c3 - r4 * s3
-            Ya = d4 * s3 + r4 * c3
-            th2 = math.atan2(-z, rho) - math.atan2(Ya, Xa)
-            c23, s23 = math.cos(th2 + th3), math.sin(th2 + th3)
-            # Columns of R03 = Rz(θ1) RotX(α2) Rz(θ2 + θ3); N = R03ᵀ R06 row by row.
-            x0, x1, x2 = c1 * c23 - s1 * ca2 * s23, s1 * c23 + c1 * ca2 * s23, sa2 * s23
-            y0, y1, y2 = -c1 * s23 - s1 * ca2 * c23, -s1 * s23 + c1 * ca2 * c23, sa2 * c23
-            z0, z1, z2 = s1 * sa2, -c1 * sa2, ca2
-            n0 = (x0 * m00 + x1 * m10 + x2 * m20, x0 * m01 + x1 * m11 + x2 * m21,
-                  x0 * m02 + x1 * m12 + x2 * m22)
-            n1 = (y0 * m00 + y1 * m10 + y2 * m20, y0 * m01 + y1 * m11 + y2 * m21,
-                  y0 * m02 + y1 * m12 + y2 * m22)
-            n2 = (z0 * m00 + z1 * m10 + z2 * m20, z0 * m01 + z1 * m11 + z2 * m21,
-                  z0 * m02 + z1 * m12 + z2 * m22)
-            # M = RotX(α4)ᵀ N = Rz(θ4) Ry(−θ5) Rz(θ6)
-            M00, M02 = n0[0], n0[2]
-            M10, M12 = ca4 * n1[0] + sa4 * n2[0], ca4 * n1[2] + sa4 * n2[2]
-            M20, M21, M22 = (-sa4 * n1[0] + ca4 * n2[0], -sa4 * n1[1] + ca4 * n2[1],
-                             -sa4 * n1[2] + ca4 * n2[2])
-            sb_abs = math.hypot(M02, M12)
-            for wr in wrists:
-                ws = 1.0 - 2.0 * wr
-                beta = math.atan2(ws * sb_abs, M22)
-                if sb_abs < 1e-9:
-                    th4 = 0.0
-                    th6 = math.atan2(M10, M00)
-                else:
-                    th4 = math.atan2(ws * M12, ws * M02)
-                    th6 = math.atan2(ws * M21, -ws * M20)
-                th = (th1, th2, th3, th4, -beta, th6)
-                out.append((4 * sh + 2 * el + wr,
-                            [math.pi - (math.pi - (th[j] - off[j])) % _TWO_PI
-                             for j in range(6)]))
-    return out
-
-
-def _ik_constants(km: KinematicModel) -> tuple[Any, ...]:
-    """Plain-float constants of the closed-form IGM (computed once per model)."""
-    cached = km.__dict__.get('_ik_constants')
+def _ik_arrays(km: KinematicModel) -> tuple[Array, Array, Array, Array, Array]:
+    """The arrays of :mod:`fsw_robot_sim.kinematics_kernel` (computed once per model): IGM
+    constants, theta offsets, joint limits and the default distance weights ``1 / v_max``."""
+    cached = km.__dict__.get('_ik_arrays')
     if cached is None:
         d2, d3, d4, r4 = (float(km.d[1]), float(km.d[2]), float(km.d[3]), float(km.r[3]))
         a2, a4 = float(km.alpha[1]), float(km.alpha[3])
-        cached = (d2, d3, d4, r4, float(km.r[0]), math.hypot(d4, r4), math.atan2(r4, d4),
-                  math.cos(a2), math.sin(a2), math.cos(a4), math.sin(a4),
-                  [float(x) for x in km.theta_offset])
-        object.__setattr__(km, '_ik_constants', cached)
-    out: tuple[Any, ...] = cached
+        c = np.array([d2, d3, d4, r4, float(km.r[0]), math.hypot(d4, r4), math.atan2(r4, d4),
+                      math.cos(a2), math.sin(a2), math.cos(a4), math.sin(a4)])
+        cached = tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (
+            c, km.theta_offset, km.q_min, km.q_max, 1.0 / km.v_max))
+        object.__setattr__(km, '_ik_arrays', cached)
+    out: tuple[Array, Array, Array, Array, Array] = cached
     return out
 
 
@@ -641,70 +598,54 @@ def _inv_X6T(km: KinematicModel) -> Array:
     return out
 
 
+def _flange_rows(km: KinematicModel, X_WT: Array) -> Array:
+    """The first three rows of ``X_06`` (flange in the base frame) of a tool pose."""
+    out: Array = np.ascontiguousarray((km.X_0W @ X_WT @ _inv_X6T(km))[:3])
+    return out
+
+
+def _weights(km: KinematicModel, weights: Array | None) -> Array:
+    if weights is None:
+        return _ik_arrays(km)[4]
+    return np.array([float(x) for x in weights])
+
+
 def _ik_nearest(km: KinematicModel, X_WT: Array, q_seed: Array,
                 weights: Array | None) -> Array:
-    """Nearest admissible solution to ``q_seed`` (the distance separates per joint).
-
-    Fast path: the seed's own branch alone; when its solution is not within 0.1 rad of the
-    seed on every joint (near a singularity, or a jump) all eight branches are compared.
-    """
-    q_fast = _nearest_of(km, _ik_scalar(km, X_WT, _branch_of(km, q_seed)), q_seed, weights)
-    if q_fast is not None and \
-            max(abs(a - b) for a, b in zip(q_fast.tolist(), q_seed.tolist())) < 0.1:
-        return q_fast
-    sols = _ik_scalar(km, X_WT)
-    best = _nearest_of(km, sols, q_seed, weights)
-    if best is None:
+    """Nearest admissible solution to ``q_seed`` (the distance separates per joint; the seed's
+    own branch first, all eight when that is not within 0.1 rad: ``kinematics_kernel``)."""
+    c, off, lo, hi, _ = _ik_arrays(km)
+    out = np.empty(6)
+    kk = _kernel()
+    status = kk.ik_nearest(_flange_rows(km, X_WT), c, off, lo, hi, _weights(km, weights),
+                           np.ascontiguousarray(q_seed, dtype=np.float64), out)
+    if status != kk.OK:
         p = np.round(X_WT[:3, 3], 6).tolist()
-        if not sols:
+        if status == kk.OUTSIDE_WORKSPACE:
             raise UnreachableError(f'pose at p_WT = {p} m is outside the workspace')
         raise UnreachableError(f'pose at p_WT = {p} m needs joints outside their limits')
-    return best
+    return out
+
+
+def _nearest_all(km: KinematicModel, X_WT: Array, q_seed: Array,
+                 weights: Array | None = None) -> Array | None:
+    """The nearest admissible solution among all eight branches (no fast path), or None."""
+    c, off, lo, hi, _ = _ik_arrays(km)
+    qs = np.empty((8, 6))
+    ks = np.empty(8, dtype=np.int64)
+    kk = _kernel()
+    n = kk.ik_branches(_flange_rows(km, X_WT), c, off, -1, qs, ks)
+    out = np.empty(6)
+    seed = np.ascontiguousarray(q_seed, dtype=np.float64)
+    found = kk.nearest_of(qs, n, seed, lo, hi, _weights(km, weights), out)
+    return out if found else None
 
 
 def _branch_of(km: KinematicModel, q: Array) -> tuple[int, int, int]:
     """IGM branch ``(shoulder, elbow, wrist)`` a configuration lies on (see ik_batch)."""
-    d2, d3, d4, r4, _, _, phi, _, _, _, _, off = _ik_constants(km)
-    th = [a + b for a, b in zip(q.tolist(), off)]
-    # Shoulder: radial coordinate of the wrist centre in the A1-rotated frame (ρ of ik_batch).
-    c3, s3 = math.cos(th[2]), math.sin(th[2])
-    Xa, Ya = d3 + d4 * c3 - r4 * s3, d4 * s3 + r4 * c3
-    rho = d2 + math.cos(th[1]) * Xa - math.sin(th[1]) * Ya
-    sh = 0 if rho >= 0.0 else 1
-    el = 0 if math.sin(th[2] + phi) >= 0.0 else 1
-    wr = 0 if th[4] <= 0.0 else 1
-    return sh, el, wr
-
-
-def _nearest_of(km: KinematicModel, sols: list[tuple[int, list[float]]], q_seed: Array,
-                weights: Array | None) -> Array | None:
-    """Among IGM branch solutions, the 2π shift nearest the seed inside the limits."""
-    lims = km.__dict__.get('_lims_lists')
-    if lims is None:
-        lims = (km.q_min.tolist(), km.q_max.tolist(), (1.0 / km.v_max).tolist())
-        object.__setattr__(km, '_lims_lists', lims)
-    lo, hi, w_default = lims
-    wts = w_default if weights is None else [float(x) for x in weights]
-    seed = q_seed.tolist()
-    best: list[float] | None = None
-    best_d = math.inf
-    for _, q in sols:
-        cand = []
-        for j in range(6):
-            # The 2π shift nearest to the seed, a neighbour when that one is outside.
-            v = seed[j] + (math.pi - (math.pi - (q[j] - seed[j])) % _TWO_PI)
-            if v < lo[j]:
-                v += _TWO_PI
-            elif v > hi[j]:
-                v -= _TWO_PI
-            if not lo[j] <= v <= hi[j]:
-                break
-            cand.append(v)
-        else:
-            dist = sum((wts[j] * (cand[j] - seed[j])) ** 2 for j in range(6))
-            if dist < best_d:
-                best, best_d = cand, dist
-    return None if best is None else np.array(best)
+    c, off, _, _, _ = _ik_arrays(km)
+    k = _kernel().branch_of(np.ascontiguousarray(q, dtype=np.float64), c, off)
+    return k >> 2, (k >> 1) & 1, k & 1
 
 
 def _solve(A: Array, b: Array) -> Array:

@@ -91,7 +91,7 @@ def test_seed_branch_fast_path_gives_the_full_search_answer_along_a_path(km):
         X[:3, 3] += [0.0, 0.0015 * k, -0.0002 * k]
         X[:3, :3] = frames.rot_z(0.003 * k) @ X0[:3, :3]
         fast = kin.ik(km, X, q_seed=q)
-        full = kin._nearest_of(km, kin._ik_scalar(km, X), q, None)
+        full = kin._nearest_all(km, X, q)
         assert np.array_equal(fast, full)
         q = fast
 

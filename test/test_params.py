@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 from conftest import node_kwargs
 import pytest
@@ -138,3 +139,20 @@ def test_node_reads_a_params_file_given_as_ros_arguments(ros_context, tmp_path):
 def test_every_spec_has_unit_description_and_source_tag():
     for s in specs(SpringParams).values():
         assert s.desc and s.source.startswith('[')
+
+
+def test_the_params_loader_reads_every_shipped_yaml_as_the_pure_python_loader_does():
+    # The loader's parser is libyaml's when PyYAML has it; the values must be those of
+    # PyYAML's own parser with the same number rules.
+    import yaml
+
+    from launch_scripts.common import paramspec
+
+    class PurePython(yaml.SafeLoader):
+        yaml_implicit_resolvers = paramspec._Loader.yaml_implicit_resolvers
+    files = sorted((Path(__file__).resolve().parents[1] / 'config').rglob('*.yaml'))
+    assert len(files) >= 20
+    for f in files:
+        text = f.read_text()
+        assert repr(paramspec.parse_yaml(text)) == repr(yaml.load(text, Loader=PurePython)), f
+    assert paramspec.parse_yaml('k: 3.0e6\nj: 1e3\n') == {'k': 3.0e6, 'j': 1000.0}
