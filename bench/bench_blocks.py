@@ -69,7 +69,11 @@ def breakdown(name: str, duration: float) -> dict[str, Any]:
         assert cell._batch is not None
         cell._batch.flush = timed('bag write', cell._batch.flush)   # type: ignore[method-assign]
         total = _run(cell, steps)
-        plain = _run(_cell(name, duration, Path(d) / 'plain'), steps)
+        plain_cell = _cell(name, duration, Path(d) / 'plain')
+        plain = _run(plain_cell, steps)
+        for c in (cell, plain_cell):
+            assert c.writer is not None
+            c.writer.close()
     parts = {k: v / steps * 1e6 for k, v in sorted(acc.items(), key=lambda kv: -kv[1])}
     total_us = total / steps * 1e6
     return {'scenario': name, 'duration': duration, 'exchanges': steps,

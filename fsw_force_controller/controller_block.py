@@ -17,6 +17,7 @@ Ports (topics in ``launch_scripts.graph.description``):
 from __future__ import annotations
 
 import json
+import math
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,7 @@ from fsw_force_controller.design import DesignSpec
 from fsw_force_controller.law import controller_init, controller_reset, controller_step
 from fsw_force_controller.law import ControllerParams, runtime_rst
 from fsw_force_controller.loop_model import LoopParams
-from launch_scripts.common.block import Block, finite, Held, Out
+from launch_scripts.common.block import Block, Held, Out
 
 
 class ControllerBlock(Block):
@@ -57,7 +58,7 @@ class ControllerBlock(Block):
                           f'the last computation at {self.done_ns * 1e-9:.6f} s')
                 return []
             vals = value.tolist()
-            if not finite(vals):
+            if not all(map(math.isfinite, vals)):   # each sample (a huge torque is no NaN)
                 self.drop('nan', f'/ft_sensor/wrench: NaN/inf sample {vals}')
                 return []
             if max(map(abs, vals[:3])) > self.params.sensor_force_max:

@@ -581,7 +581,7 @@ def _ik_arrays(km: KinematicModel) -> tuple[Array, Array, Array, Array, Array]:
         d2, d3, d4, r4 = (float(km.d[1]), float(km.d[2]), float(km.d[3]), float(km.r[3]))
         a2, a4 = float(km.alpha[1]), float(km.alpha[3])
         c = np.array([d2, d3, d4, r4, float(km.r[0]), math.hypot(d4, r4), math.atan2(r4, d4),
-                      math.cos(a2), math.sin(a2), math.cos(a4), math.sin(a4)])
+                      math.cos(a2), math.sin(a2), math.cos(a4), math.sin(a4), 2.0])
         cached = tuple(np.ascontiguousarray(a, dtype=np.float64) for a in (
             c, km.theta_offset, km.q_min, km.q_max, 1.0 / km.v_max))
         object.__setattr__(km, '_ik_arrays', cached)
@@ -607,7 +607,10 @@ def _flange_rows(km: KinematicModel, X_WT: Array) -> Array:
 def _weights(km: KinematicModel, weights: Array | None) -> Array:
     if weights is None:
         return _ik_arrays(km)[4]
-    return np.array([float(x) for x in weights])
+    w = np.array([float(x) for x in weights])
+    if w.shape != (6,):
+        raise ValueError(f'weights = {w.tolist()} must be 6 values')
+    return w
 
 
 def _ik_nearest(km: KinematicModel, X_WT: Array, q_seed: Array,
@@ -637,7 +640,7 @@ def _nearest_all(km: KinematicModel, X_WT: Array, q_seed: Array,
     n = kk.ik_branches(_flange_rows(km, X_WT), c, off, -1, qs, ks)
     out = np.empty(6)
     seed = np.ascontiguousarray(q_seed, dtype=np.float64)
-    found = kk.nearest_of(qs, n, seed, lo, hi, _weights(km, weights), out)
+    found = kk.nearest_of(qs, n, seed, lo, hi, _weights(km, weights), c, out)
     return out if found else None
 
 

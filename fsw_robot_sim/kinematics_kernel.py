@@ -6,10 +6,13 @@ the branch a configuration lies on, and the nearest admissible solution to a see
 inside the joint limits, weighted distance). These are the scalar equations the generator
 evaluated in Python before, written once here and compiled: the same operations in the same
 order on the same libm functions, so the compiled code gives the bits the Python code gave.
-``math.hypot`` is the one exception: CPython computes it with its own correctly rounded
-algorithm, not the C library's, so :func:`hypot2` is CPython's (``vector_norm`` of
-``Modules/mathmodule.c`` for two values; the exact product error by Dekker's split instead of
-``fma``, which gives the same value) and a test checks it against ``math.hypot``.
+Three CPython built-ins are not the C library's and are carried here: ``math.hypot`` (CPython
+3.12's correctly rounded ``vector_norm`` of ``Modules/mathmodule.c`` for two values, the exact
+product error by Dekker's split instead of ``fma``, which gives the same value:
+:func:`hypot2`), ``sum()`` of floats (Neumaier's compensated sum since 3.12: :func:`_py_sum`)
+and ``x ** 2`` (libm's ``pow``, which ``x * x`` is not for ~0.1 % of inputs: the exponent is
+passed at run time so that LLVM does not fold the call into a product). Tests check each
+against CPython.
 
 Rules, as for the plant kernel (:mod:`fsw_robot_sim.plant_kernel`): no ``fastmath`` (no
 contraction into fused multiply-adds), ``cache=True`` (``make install`` compiles once;
@@ -19,7 +22,8 @@ as plain Python with the same results (a test compares both).
 
 Arrays (float64 unless noted): ``m`` (3, 4) the first rows of ``X_06`` (the pose of the
 flange frame 6 in the base frame 0); ``c`` (11,) the IGM constants ``d2, d3, d4, r4, r1, L,
-phi, cos α2, sin α2, cos α4, sin α4`` (``L = hypot(d4, r4)``, ``phi = atan2(r4, d4)``);
+phi, cos α2, sin α2, cos α4, sin α4, 2.0`` (``L = hypot(d4, r4)``, ``phi = atan2(r4, d4)``;
+the last the exponent of the distance's squares);
 ``off`` (6,) the MDH theta offsets; ``lo``, ``hi`` (6,) the joint limits, ``w`` (6,) the
 distance weights. This module is a pure core (numpy, numba).
 """
@@ -90,7 +94,7 @@ def _norm2(x: float, y: float, mx: float) -> float:
 
 @_jit
 def hypot2(x: float, y: float) -> float:
-    """``math.hypot(x, y)`` of CPython 3.8+, bit for bit (its correctly rounded algorithm)."""
+    """``math.hypot(x, y)`` of CPython 3.12, bit for bit (its correctly rounded algorithm)."""
     ax, ay = abs(x), abs(y)
     mx = 0.0
     if ax > mx:
@@ -107,6 +111,25 @@ def hypot2(x: float, y: float) -> float:
     if max_e < -1023:   # subnormal: scaled up first, as CPython does
         return _DBL_MIN * _norm2(ax / _DBL_MIN, ay / _DBL_MIN, mx / _DBL_MIN)
     return _norm2(ax, ay, mx)
+
+
+@_jit
+def _py_sum(x: Array) -> float:
+    """``sum(x)`` of CPython 3.12+ for floats: 0 + x[0], then Neumaier's compensated sum (the
+    compensation added at the end when it is finite and not 0)."""
+    f = 0.0 + x[0]
+    comp = 0.0
+    for i in range(1, x.size):
+        v = x[i]
+        t = f + v
+        if abs(f) >= abs(v):
+            comp += (f - t) + v
+        else:
+            comp += (v - t) + f
+        f = t
+    if comp != 0.0 and math.isfinite(comp):
+        f += comp
+    return f
 
 
 @_jit
@@ -201,13 +224,15 @@ def branch_of(q: Array, c: Array, off: Array) -> int:
 
 
 @_jit
-def nearest_of(qs: Array, n: int, seed: Array, lo: Array, hi: Array, w: Array,
+def nearest_of(qs: Array, n: int, seed: Array, lo: Array, hi: Array, w: Array, c: Array,
                out: Array) -> bool:
     """Among ``qs[:n]``, the 2π shift nearest the seed inside the limits into ``out``; whether
     there is one."""
     best_d = math.inf
     found = False
     cand = np.empty(6)
+    terms = np.empty(6)
+    two = c[11]   # 2.0 at run time: CPython's ** is libm's pow, which x * x is not always
     for i in range(n):
         inside = True
         for j in range(6):
@@ -222,10 +247,9 @@ def nearest_of(qs: Array, n: int, seed: Array, lo: Array, hi: Array, w: Array,
                 break
             cand[j] = v
         if inside:
-            dist = 0.0
             for j in range(6):
-                d = w[j] * (cand[j] - seed[j])
-                dist += d * d
+                terms[j] = (w[j] * (cand[j] - seed[j])) ** two
+            dist = _py_sum(terms)
             if dist < best_d:
                 best_d = dist
                 out[:] = cand
@@ -245,14 +269,14 @@ def ik_nearest(m: Array, c: Array, off: Array, lo: Array, hi: Array, w: Array, s
     qs = np.empty((8, 6))
     ks = np.empty(8, dtype=np.int64)
     n = ik_branches(m, c, off, branch_of(seed, c, off), qs, ks)
-    if nearest_of(qs, n, seed, lo, hi, w, out):
+    if nearest_of(qs, n, seed, lo, hi, w, c, out):
         far = 0.0
         for j in range(6):
             far = max(far, abs(out[j] - seed[j]))
         if far < 0.1:
             return OK
     n = ik_branches(m, c, off, -1, qs, ks)
-    if nearest_of(qs, n, seed, lo, hi, w, out):
+    if nearest_of(qs, n, seed, lo, hi, w, c, out):
         return OK
     return OUTSIDE_WORKSPACE if n == 0 else OUTSIDE_LIMITS
 

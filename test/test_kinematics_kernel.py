@@ -44,6 +44,53 @@ def test_hypot2_is_cpythons_math_hypot_bit_for_bit():
     assert bad == []
 
 
+def test_py_sum_is_cpythons_compensated_float_sum_bit_for_bit():
+    rng = np.random.default_rng(4)
+    for _ in range(20000):
+        x = rng.normal(size=6) * 10.0 ** rng.integers(-8, 8, size=6)
+        assert kk._py_sum(x) == sum(x.tolist())
+    for x in ([1e16, 1.0, -1e16], [-0.0, -0.0], [1e308, 1e308, -1e308], [0.1] * 6):
+        assert kk._py_sum(np.array(x)) == sum(x)
+
+
+def _nearest_python(sols, seed, lo, hi, w):
+    """The generator's selection as it was written in Python (the compiled one's spec)."""
+    best, best_d = None, math.inf
+    for q in sols:
+        cand = []
+        for j in range(6):
+            v = seed[j] + (math.pi - (math.pi - (q[j] - seed[j])) % (2.0 * math.pi))
+            if v < lo[j]:
+                v += 2.0 * math.pi
+            elif v > hi[j]:
+                v -= 2.0 * math.pi
+            if not lo[j] <= v <= hi[j]:
+                break
+            cand.append(v)
+        else:
+            dist = sum((w[j] * (cand[j] - seed[j])) ** 2 for j in range(6))
+            if dist < best_d:
+                best, best_d = cand, dist
+    return best
+
+
+def test_nearest_of_near_ties_picks_what_the_python_selection_picks(km):
+    # Eight candidates a few ulps apart: their distances tie but for the last bits, where a
+    # plain sum of x * x terms picks another candidate than CPython's sum of x ** 2 (~0.2 %).
+    rng = np.random.default_rng(8)
+    c, _, _, _, _ = kin._ik_arrays(km)
+    lo, hi = np.full(6, -3.0), np.full(6, 3.0)
+    w = 1.0 / rng.uniform(1.0, 2.0, 6)
+    out = np.empty(6)
+    for _ in range(30000):
+        seed = rng.uniform(-2.0, 2.0, 6)
+        a = seed + rng.normal(size=6) * 1e-2
+        qs = np.array([a + rng.integers(-3, 4, 6) * np.spacing(a) for _ in range(8)])
+        assert kk.nearest_of(qs, 8, seed, lo, hi, w, c, out)
+        ref = _nearest_python(qs.tolist(), seed.tolist(), lo.tolist(), hi.tolist(), w.tolist())
+        assert out.tolist() == ref
+
+
 def test_nearest_solution_is_the_nearest_admissible_solution_of_the_batch_igm(km):
     rng = np.random.default_rng(11)
     lo, hi = km.q_min + 0.05, km.q_max - 0.05

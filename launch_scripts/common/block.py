@@ -114,9 +114,10 @@ class Held(Generic[V]):
 
 
 def finite(values: Any, n: int | None = None) -> bool:
-    """Whether ``values`` (a 1-D array or sequence of floats) are all finite (and ``n`` of
-    them, when given): their sum is finite exactly when every element is (inf - inf is NaN;
-    an overflow of finite values counts as not finite, as ``np.sum`` would give it)."""
+    """Whether the sum of ``values`` (a 1-D array or sequence of floats; ``n`` of them, when
+    given) is finite: it is not when an element is NaN or infinite (inf - inf is NaN), and
+    neither when finite values overflow it (as ``np.sum`` overflows: values near 1e308 are no
+    reading either). The screening rule the blocks used with ``np.sum``."""
     vals = values.tolist() if hasattr(values, 'tolist') else list(values)
     return (n is None or len(vals) == n) and math.isfinite(sum(vals))
 

@@ -12,13 +12,13 @@ One exchange period:
 By the stamp rule (``launch_scripts.common.block``) the order of delivery never changes a
 number, so a direct run and a lockstep run give the same messages; the fixed order makes a
 direct bag byte-identical from run to run. Of the outputs one input causes, the event topics'
-(QoS ``event``: phase, fault, program events, static transforms) are written after the others,
-as the direct runner did before the blocks existed (with the process block's order, which is
-the process node's of then, direct and lockstep bags are the same files as before). Messages
-are encoded (the topics' codecs) only for
-the topics that are written to the bag; a topic nobody records costs its routing only. An
-event message (no stamp) is stamped with the sim time of the round that published it, which is
-what a receiving node's clock reads in lockstep.
+(QoS ``event``: phase, fault, program events, ``/robot_description``, static transforms) are
+written after the others, as the direct runner did before the blocks existed: with the process
+block's order (the process node's of then), every message of the topics the runners of then
+recorded sits at the same place in a direct or lockstep bag as it did. Messages are encoded
+(the topics' codecs) only for the topics that are written to the bag; a topic nobody records
+costs its routing only. An event message (no stamp) is stamped with the sim time of the round
+that published it, which is what a receiving node's clock reads in lockstep.
 """
 
 from __future__ import annotations
