@@ -99,23 +99,26 @@ $(VENV)/.stamp-pyc: $(VENV)/.stamp-deps
 $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
 	$(UV) pip install -q --compile-bytecode --python $(PY) --no-deps --reinstall-package fsw_cell .
 	rm -rf build *.egg-info
-	# The numba kernels (the plant's exchange, the generator's IGM) into their on-disk cache
-	# (.venv/var/cache/numba, set by fsw_cell_env.pth) for the installed copy (-I: what the
-	# CLI and the node processes import), so no run or live process compiles them (a fresh install pays the compilation
-	# here, once). numba keys its cache on the source file's path, mtime and size: the
-	# installed copy gets the source's mtime, so reinstalling an unchanged kernel keeps its
-	# cache. The source tree's copy (what pytest imports) is compiled by the test targets.
+	# The numba kernels (the plant's exchange, the generator's IGM, the process step) into
+	# their on-disk cache (.venv/var/cache/numba, set by fsw_cell_env.pth) for the installed
+	# copy (-I: what the CLI and the node processes import), so no run or live process
+	# compiles them (a fresh install pays the compilation here, once). numba keys its cache on
+	# the source file's path, mtime and size: the installed copy gets the source's mtime, so
+	# reinstalling an unchanged kernel keeps its cache. The source tree's copy (what pytest
+	# imports) is compiled by the test targets.
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
-	for k in plant_kernel kinematics_kernel; do \
-	  touch -r fsw_robot_sim/$$k.py "$$site/fsw_robot_sim/$$k.py"; done
+	for k in fsw_robot_sim/plant_kernel fsw_robot_sim/kinematics_kernel \
+	    fsw_process_model/process_kernel; do touch -r $$k.py "$$site/$$k.py"; done
 	$(PY) -I -m fsw_robot_sim.plant_kernel
 	$(PY) -I -m fsw_robot_sim.kinematics_kernel
+	$(PY) -I -m fsw_process_model.process_kernel
 	touch $@
 
 # The kernels of the source tree, for the tests (see .stamp-pkg).
 $(VENV)/.stamp-kernel-src: $(VENV)/.stamp-pkg
 	$(PY) -m fsw_robot_sim.plant_kernel
 	$(PY) -m fsw_robot_sim.kinematics_kernel
+	$(PY) -m fsw_process_model.process_kernel
 	touch $@
 
 # The robust force controllers of the shipped scenarios into their disk cache

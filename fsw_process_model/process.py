@@ -31,7 +31,7 @@ the exact one, ``δ̇ = ∇δ · v``, from the twist: no numerical differentiati
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 
 import numpy as np
@@ -168,11 +168,11 @@ def rot_from_unit_quat(q: ArrayLike, name: str = 'quat_WT') -> Array:
         When ``q`` is not 4 finite values of norm 1 +- ``QUAT_TOL``.
     """
     x, y, z, w = _unit_quat(q, name)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    # A flat tuple reshaped: the same C-ordered (3, 3) array as from nested lists, 1.4 us less.
+    return np.array((
+        1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
+        2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
+        2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))).reshape(3, 3)
 
 
 def _z_axis(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
@@ -241,6 +241,73 @@ def process_step(params: ProcessParams, state: ProcessState, *, t: float, p_WT: 
     px, py, pz = _vector(p_WT, 'p_WT', 3)
     q = _unit_quat(quat_WT, 'quat_WT')
     V = _vector(V_WT, 'V_WT', 6)
+    arith = _step_compiled if params.engine == 'compiled' else _step_python
+    (wrench, k_d, c_d, n_W, depth, rate, rate_f, travel, theta, angle, v_filt, in_contact,
+     through, F_ax) = arith(params, state, t, px, py, pz, q, V, omega, dt)
+    fault = state.fault
+    bottom = params.plate_top_z - params.plate_thickness
+    if through and fault is None:
+        fault = (f'plunge through: tool tip z = {pz:.5f} m is below the plate bottom '
+                 f'z = {bottom:.5f} m (plunge depth {depth * 1e3:.3f} mm > plate thickness '
+                 f'{params.plate_thickness * 1e3:.3f} mm)')
+    depth_nom = math.nan
+    depth_comp = math.nan
+    if p_WT_nominal is not None or quat_WT_nominal is not None:
+        if p_WT_nominal is None or quat_WT_nominal is None:
+            raise ValueError('p_WT_nominal and quat_WT_nominal must be given together')
+        p_nom = np.array(_vector(p_WT_nominal, 'p_WT_nominal', 3))
+        z_nom = np.array(_z_axis(*_unit_quat(quat_WT_nominal, 'quat_WT_nominal')))
+        depth_nom, grad_nom = plunge_depth(params, p_nom)
+        depth_comp = compensated_depth(params, depth_nom, grad_nom, z_nom, F_ax)
+
+    phase = next_phase(params, state.phase, in_contact=in_contact, depth=depth, rate=rate_f,
+                       travel_speed=travel)
+    out = ProcessOutputs(t=t, F_T_T=wrench, k_d=k_d, c_d=c_d, n_W=n_W,
+                         plunge_depth=depth, plunge_depth_nominal=depth_nom,
+                         plunge_depth_compensated=depth_comp, plunge_rate=rate, phase=phase,
+                         temperature=thermal.temperature(params, theta), fault=fault)
+    return out, ProcessState(t=t, theta=theta, spindle_angle=angle, phase=phase, fault=fault,
+                             v_filt=v_filt)
+
+
+#: What the arithmetic of a step gives: wrench, k_d, c_d, n_W, depth, rate, filtered rate,
+#: travel, theta, spindle angle, filtered velocity, in contact, through the plate, F_axial.
+_Arith = tuple[Array, float, float, Array, float, float, float, float, float, float,
+               tuple[float, float, float], bool, bool, float]
+_KERNEL: Any = None
+
+
+def _step_compiled(params: ProcessParams, state: ProcessState, t: float, px: float, py: float,
+                   pz: float, q: tuple[float, float, float, float], V: list[float],
+                   omega: float, dt: float) -> _Arith:
+    """The arithmetic of one step in the compiled kernel (``process_kernel``, imported at the
+    first compiled step: numba's import takes ~0.4 s)."""
+    global _KERNEL
+    if _KERNEL is None:
+        from fsw_process_model import process_kernel
+        _KERNEL = process_kernel
+    kern = _KERNEL
+    packed = params.__dict__.get('_kernel_arrays')   # the parameters as arrays, once
+    if packed is None:
+        packed = kern.pack(params)
+        object.__setattr__(params, '_kernel_arrays', packed)
+    pf, feats, comps, harm = packed
+    inp = np.array([t, px, py, pz, *q, *V, omega, dt, state.theta, state.spindle_angle,
+                    *state.v_filt])
+    res = np.empty(kern.NOUT)
+    kern.step(pf, feats, comps, harm, inp, res)
+    o = res.tolist()
+    return (res[kern.O_F:kern.O_F + 6].copy(), o[kern.O_KD], o[kern.O_CD],
+            res[kern.O_N:kern.O_N + 3].copy(), o[kern.O_DEPTH], o[kern.O_RATE],
+            o[kern.O_RATE_F], o[kern.O_TRAVEL], o[kern.O_THETA], o[kern.O_ANGLE],
+            (o[kern.O_VF], o[kern.O_VF + 1], o[kern.O_VF + 2]), o[kern.O_CONTACT] != 0.0,
+            o[kern.O_THROUGH] != 0.0, o[kern.O_FAX])
+
+
+def _step_python(params: ProcessParams, state: ProcessState, t: float, px: float, py: float,
+                 pz: float, q: tuple[float, float, float, float], V: list[float],
+                 omega: float, dt: float) -> _Arith:
+    """The arithmetic of one step with the model modules (the reference engine)."""
     zx, zy, zz = _z_axis(*q)
     vx, vy, vz = V[0], V[1], V[2]
 
@@ -248,13 +315,8 @@ def process_step(params: ProcessParams, state: ProcessState, *, t: float, p_WT: 
     depth = params.plate_top_z + h - pz
     on = on_plate(params, px, py)
     in_contact = on and depth > 0.0
-    fault = state.fault
     bottom = params.plate_top_z - params.plate_thickness
     through = on and pz < bottom
-    if through and fault is None:
-        fault = (f'plunge through: tool tip z = {pz:.5f} m is below the plate bottom '
-                 f'z = {bottom:.5f} m (plunge depth {depth * 1e3:.3f} mm > plate thickness '
-                 f'{params.plate_thickness * 1e3:.3f} mm)')
     # Past the bottom the depth is held at the local thickness: bounded force, latched fault.
     depth_f = min(depth, params.plate_thickness + h) if in_contact else 0.0
     rate = hx * vx + hy * vy - vz
@@ -296,26 +358,8 @@ def process_step(params: ProcessParams, state: ProcessState, *, t: float, p_WT: 
                            -forces.torque_arm(params) * F_ax * spin))
     else:
         wrench = np.zeros(6)
-
-    depth_nom = math.nan
-    depth_comp = math.nan
-    if p_WT_nominal is not None or quat_WT_nominal is not None:
-        if p_WT_nominal is None or quat_WT_nominal is None:
-            raise ValueError('p_WT_nominal and quat_WT_nominal must be given together')
-        p_nom = np.array(_vector(p_WT_nominal, 'p_WT_nominal', 3))
-        z_nom = np.array(_z_axis(*_unit_quat(quat_WT_nominal, 'quat_WT_nominal')))
-        depth_nom, grad_nom = plunge_depth(params, p_nom)
-        depth_comp = compensated_depth(params, depth_nom, grad_nom, z_nom, F_ax)
-
-    phase = next_phase(params, state.phase, in_contact=in_contact, depth=depth, rate=rate_f,
-                       travel_speed=travel)
-    out = ProcessOutputs(t=t, F_T_T=wrench, k_d=k_d, c_d=c_d,
-                         n_W=np.array((hx / gnorm, hy / gnorm, -1.0 / gnorm)),
-                         plunge_depth=depth, plunge_depth_nominal=depth_nom,
-                         plunge_depth_compensated=depth_comp, plunge_rate=rate, phase=phase,
-                         temperature=thermal.temperature(params, theta), fault=fault)
-    return out, ProcessState(t=t, theta=theta, spindle_angle=angle, phase=phase, fault=fault,
-                             v_filt=(wx, wy, wz))
+    return (wrench, k_d, c_d, np.array((hx / gnorm, hy / gnorm, -1.0 / gnorm)), depth, rate,
+            rate_f, travel, theta, angle, (wx, wy, wz), in_contact, through, F_ax)
 
 
 def simulate(params: ProcessParams, t: ArrayLike, p_WT: ArrayLike, quat_WT: ArrayLike,

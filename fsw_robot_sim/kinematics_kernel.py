@@ -117,10 +117,10 @@ def hypot2(x: float, y: float) -> float:
 def _py_sum(x: Array) -> float:
     """``sum(x)`` of CPython 3.12+ for floats: 0 + x[0], then Neumaier's compensated sum (the
     compensation added at the end when it is finite and not 0)."""
-    f = 0.0 + x[0]
+    f: float = 0.0 + x[0]
     comp = 0.0
     for i in range(1, x.size):
-        v = x[i]
+        v: float = x[i]
         t = f + v
         if abs(f) >= abs(v):
             comp += (f - t) + v
