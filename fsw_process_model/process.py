@@ -50,7 +50,7 @@ QUAT_TOL = 1.0e-6
 FIRST_STEP_DT = 0.004
 
 __all__ = ['ProcessParams', 'ProcessState', 'ProcessOutputs', 'process_init', 'process_step',
-           'simulate', 'rot_from_unit_quat', 'QUAT_TOL', 'FIRST_STEP_DT']
+           'load_kernel', 'simulate', 'rot_from_unit_quat', 'QUAT_TOL', 'FIRST_STEP_DT']
 
 
 class ProcessState(NamedTuple):
@@ -275,6 +275,15 @@ def process_step(params: ProcessParams, state: ProcessState, *, t: float, p_WT: 
 _Arith = tuple[Array, float, float, Array, float, float, float, float, float, float,
                tuple[float, float, float], bool, bool, float]
 _KERNEL: Any = None
+
+
+def load_kernel(params: ProcessParams) -> None:
+    """Load the compiled step now when ``params`` select it (numba's import and its cache,
+    ~0.5 s), e.g. when a node is built: a live process's first step must not wait for it."""
+    if params.engine == 'compiled':
+        process_step(params, process_init(params), t=0.0, p_WT=np.zeros(3),
+                     quat_WT=np.array([0.0, 0.0, 0.0, 1.0]), V_WT=np.zeros(6),
+                     spindle_speed=0.0, dt=FIRST_STEP_DT)
 
 
 def _step_compiled(params: ProcessParams, state: ProcessState, t: float, px: float, py: float,

@@ -32,7 +32,7 @@ import numpy as np
 from fsw_process_model.markers import cell_markers_cdr, cell_scene, MarkerParams, path_init
 from fsw_process_model.markers import path_step
 from fsw_process_model.params import ProcessParams
-from fsw_process_model.process import FIRST_STEP_DT, process_init, process_step
+from fsw_process_model.process import FIRST_STEP_DT, load_kernel, process_init, process_step
 from fsw_process_model.process import rot_from_unit_quat
 from fsw_process_model.workpiece import compensated_depth, plunge_depth
 from fsw_robot_sim.program import load_program, program_path
@@ -68,6 +68,7 @@ class ProcessBlock(Block):
         self._path = path_init()
         self._markers_every = int(round(self.markers.period * 1e9))
         self._static_sent = False
+        load_kernel(params)   # a live process's first step must not wait for numba
         self.state = process_init(params)
         self.spindle_speed = 0.0
         self.phase: str | None = None

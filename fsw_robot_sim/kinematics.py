@@ -557,6 +557,15 @@ def _kernel() -> Any:
     return _KK
 
 
+def load_kernel(km: KinematicModel) -> None:
+    """Load the compiled IGM now (numba's import and its cache, ~0.5 s), e.g. when a node is
+    built: a live generator's first cycle must not wait for it."""
+    q = 0.5 * (km.q_min + km.q_max)
+    _ik_nearest(km, fk(km, q), q, None)
+    _nearest_all(km, fk(km, q), q)
+    _branch_of(km, q)
+
+
 def _ik_one(km: KinematicModel, X_WT: Array) -> tuple[Array, NDArray[np.bool_]]:
     """The 8 branches of one pose with the per-cycle kernel (the generator's path).
 

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from fsw_robot_sim.description import RobotParams
+from fsw_robot_sim.kinematics import kinematic_model, load_kernel
 from fsw_robot_sim.program import load_program, program_path
 from fsw_robot_sim.trajectory import check_program, trajectory_init, trajectory_start
 from fsw_robot_sim.trajectory import trajectory_step, TrajectoryNodeParams, TrajectoryParams
@@ -60,6 +61,8 @@ class TrajectoryBlock(Block):
         self._last_clock = -1
         self._q_lo = [x - _Q_SLACK for x in robot.q_min]
         self._q_hi = [x + _Q_SLACK for x in robot.q_max]
+        # The compiled IGM loaded now: a live generator's first cycle must not wait for it.
+        load_kernel(kinematic_model(robot, X_FT=self.program.X_FT))
         if node_params.start_from == 'q_start':
             self._plan(np.array(node_params.q_start), raise_errors=True)
 
