@@ -99,26 +99,30 @@ $(VENV)/.stamp-pyc: $(VENV)/.stamp-deps
 $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
 	$(UV) pip install -q --compile-bytecode --python $(PY) --no-deps --reinstall-package fsw_cell .
 	rm -rf build *.egg-info
-	# The numba kernels (the plant's exchange, the generator's IGM, the process step) into
-	# their on-disk cache (.venv/var/cache/numba, set by fsw_cell_env.pth) for the installed
-	# copy (-I: what the CLI and the node processes import), so no run or live process
-	# compiles them (a fresh install pays the compilation here, once). numba keys its cache on
-	# the source file's path, mtime and size: the installed copy gets the source's mtime, so
-	# reinstalling an unchanged kernel keeps its cache. The source tree's copy (what pytest
-	# imports) is compiled by the test targets.
+	# The numba kernels' sources get the source tree's mtime (numba keys its cache on the file's
+	# path, mtime and size: reinstalling an unchanged kernel keeps its cache).
 	site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
-	for k in fsw_robot_sim/plant_kernel fsw_robot_sim/kinematics_kernel \
-	    fsw_process_model/process_kernel; do touch -r $$k.py "$$site/$$k.py"; done
-	$(PY) -I -m fsw_robot_sim.plant_kernel
-	$(PY) -I -m fsw_robot_sim.kinematics_kernel
-	$(PY) -I -m fsw_process_model.process_kernel
+	for k in $(KERNELS); do touch -r $$k.py "$$site/$$k.py"; done
 	touch $@
 
-# The kernels of the source tree, for the tests (see .stamp-pkg).
-$(VENV)/.stamp-kernel-src: $(VENV)/.stamp-pkg
-	$(PY) -m fsw_robot_sim.plant_kernel
-	$(PY) -m fsw_robot_sim.kinematics_kernel
-	$(PY) -m fsw_process_model.process_kernel
+# The numba kernels (the plant's exchange, the generator's IGM, the process step) into their
+# on-disk cache (.venv/var/cache/numba, set by fsw_cell_env.pth), each its own job so that make
+# -j compiles them side by side: .stamp-kernel-* for the installed copy (-I: what the CLI and
+# the node processes import), so no run or live process compiles them (a fresh install pays
+# the compilation here, once); .stamp-kernel-src-* for the source tree's copy, which pytest
+# imports (the test targets).
+KERNELS := fsw_robot_sim/plant_kernel fsw_robot_sim/kinematics_kernel \
+  fsw_process_model/process_kernel
+KERNEL_STAMPS := $(foreach k,$(KERNELS),$(VENV)/.stamp-kernel-$(notdir $(k)))
+KERNEL_SRC_STAMPS := $(foreach k,$(KERNELS),$(VENV)/.stamp-kernel-src-$(notdir $(k)))
+kernel_module = $(subst /,.,$(filter %/$(1),$(KERNELS)))
+
+$(VENV)/.stamp-kernel-src-%: $(VENV)/.stamp-pkg
+	$(PY) -m $(call kernel_module,$*)
+	touch $@
+
+$(VENV)/.stamp-kernel-%: $(VENV)/.stamp-pkg
+	$(PY) -I -m $(call kernel_module,$*)
 	touch $@
 
 # The robust force controllers of the shipped scenarios into their disk cache
@@ -167,17 +171,18 @@ $(VENV)/.stamp-tf2-msgs: $(VENV)/.stamp-deps $(TF2_MSGS)/CMakeLists.txt $(TF2_MS
 	touch $@
 
 venv: $(PY)
-# The package (with its kernels), the controller designs and the interface packages are
-# independent: built side by side (the kernel compilation is single-threaded and the longest).
-INSTALL := $(VENV)/.stamp-pkg $(VENV)/.stamp-designs $(INTERFACES)
+# The package, its kernels (after the package, each its own job), the controller designs and
+# the interface packages are built side by side (a kernel's compilation is single-threaded; the
+# plant's is the longest, ~10 s). The side jobs (designs, interfaces) are niced.
+INSTALL := $(VENV)/.stamp-pkg $(KERNEL_STAMPS) $(VENV)/.stamp-designs $(INTERFACES)
 install: $(VENV)/.stamp-deps
-	@$(MAKE) --no-print-directory -j3 $(INSTALL)
+	@$(MAKE) --no-print-directory -j4 $(INSTALL)
 
 # The tests' install adds the dependencies' bytecode (~13 s of CPU; pytest starts many
 # processes, each of which would compile them again) and the source tree's kernels. `make run`
 # leaves the bytecode to its own first imports instead.
 install-test: $(VENV)/.stamp-deps
-	@$(MAKE) --no-print-directory -j4 $(INSTALL) $(VENV)/.stamp-pyc $(VENV)/.stamp-kernel-src
+	@$(MAKE) --no-print-directory -j5 $(INSTALL) $(VENV)/.stamp-pyc $(KERNEL_SRC_STAMPS)
 
 # Foxglove's TypeScript readers (@mcap/core, @foxglove/rosmsg2-serialization), pinned by the
 # committed lock file, installed into test/ts_readers/node_modules (git-ignored) for the test

@@ -429,14 +429,12 @@ def pack(params: Any) -> tuple[Array, Array, Array, Array]:
 
 
 def warm() -> float:
-    """Compile (or load from the cache) the kernel with the generator's argument types."""
+    """Compile (or load from the cache) the kernel with the argument types of the process
+    step; seconds taken."""
     t0 = time.perf_counter()
     from fsw_process_model.params import ProcessParams
-    from fsw_process_model.process import process_init, process_step
-    p = ProcessParams()
-    process_step(p, process_init(p), t=0.0, p_WT=np.array([1.8, 0.0, 0.799]),
-                 quat_WT=np.array([1.0, 0.0, 0.0, 0.0]), V_WT=np.zeros(6), spindle_speed=150.0,
-                 dt=0.004)
+    from fsw_process_model.process import load_kernel
+    load_kernel(ProcessParams())   # what a process node runs when it is built
     return time.perf_counter() - t0
 
 

@@ -562,8 +562,6 @@ def load_kernel(km: KinematicModel) -> None:
     built: a live generator's first cycle must not wait for it."""
     q = 0.5 * (km.q_min + km.q_max)
     _ik_nearest(km, fk(km, q), q, None)
-    _nearest_all(km, fk(km, q), q)
-    _branch_of(km, q)
 
 
 def _ik_one(km: KinematicModel, X_WT: Array) -> tuple[Array, NDArray[np.bool_]]:

@@ -282,15 +282,12 @@ def ik_nearest(m: Array, c: Array, off: Array, lo: Array, hi: Array, w: Array, s
 
 
 def warm() -> float:
-    """Compile (or load from the cache) every kernel with the argument types the generator
-    passes; seconds taken."""
+    """Compile (or load from the cache) what the generator calls, with its argument types
+    (``kinematics.load_kernel``, which a generator runs when it is built); seconds taken."""
     t0 = time.perf_counter()
     from fsw_robot_sim.description import load_robot_params
-    from fsw_robot_sim.kinematics import fk, ik, kinematic_model
-    km = kinematic_model(load_robot_params())
-    q = 0.5 * (km.q_min + km.q_max)
-    ik(km, fk(km, q), q_seed=q)
-    hypot2(3.0, 4.0)
+    from fsw_robot_sim.kinematics import kinematic_model, load_kernel
+    load_kernel(kinematic_model(load_robot_params()))
     return time.perf_counter() - t0
 
 
