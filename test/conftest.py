@@ -67,3 +67,23 @@ def node_kwargs(ctx, **overrides):
     """Keyword arguments for a project node: the test's context and parameter overrides."""
     params = [Parameter(k, value=v) for k, v in overrides.items()]
     return {'context': ctx, 'parameter_overrides': params}
+
+
+def digest_with_and_without_jit(script):
+    """The stdout (a digest) of ``python -c script`` run from the repository with numba's JIT
+    and with ``NUMBA_DISABLE_JIT=1`` (the kernels as plain Python): ``(jit, plain)``."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    def run(disable):
+        env = dict(os.environ)
+        env.pop('NUMBA_DISABLE_JIT', None)
+        if disable:
+            env['NUMBA_DISABLE_JIT'] = '1'
+        out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                             env=env, cwd=Path(__file__).resolve().parents[1], check=True,
+                             timeout=300)
+        return out.stdout.strip()
+
+    return run(False), run(True)

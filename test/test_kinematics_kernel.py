@@ -6,11 +6,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 import math
-import os
-from pathlib import Path
-import subprocess
-import sys
 
+from conftest import digest_with_and_without_jit
 import numpy as np
 import pytest
 
@@ -18,8 +15,6 @@ from fsw_robot_sim import kinematics as kin
 from fsw_robot_sim import kinematics_kernel as kk
 from fsw_robot_sim.description import load_robot_params, WELD_POSTURE_Q
 from fsw_robot_sim.errors import UnreachableError
-
-REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope='module')
@@ -127,16 +122,7 @@ print(h.hexdigest())
 
 
 def test_jit_and_numba_disable_jit_give_the_same_bits():
-    def run(disable):
-        env = dict(os.environ)
-        env.pop('NUMBA_DISABLE_JIT', None)
-        if disable:
-            env['NUMBA_DISABLE_JIT'] = '1'
-        out = subprocess.run([sys.executable, '-c', _SCRIPT], capture_output=True, text=True,
-                             env=env, cwd=REPO, check=True, timeout=300)
-        return out.stdout.strip()
-
-    jit, plain = run(False), run(True)
+    jit, plain = digest_with_and_without_jit(_SCRIPT)
     assert len(jit) == 64 and jit == plain
 
 

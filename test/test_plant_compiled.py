@@ -6,11 +6,8 @@ against itself as plain Python; the state contract and the error messages."""
 from __future__ import annotations
 
 import dataclasses
-import os
-from pathlib import Path
-import subprocess
-import sys
 
+from conftest import digest_with_and_without_jit
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -30,7 +27,6 @@ EPS = float(np.finfo(float).eps)
 N_W = np.array([0.0, 0.0, -1.0])
 FIELDS = ('q', 'v', 'tau', 'theta', 'theta_dot', 'tau_m', 'p_WT', 'quat_WT', 'V_WT',
           'p_WT_nominal', 'quat_WT_nominal', 'F_S_S', 'F_T_T')
-REPO = Path(__file__).resolve().parents[1]
 
 
 def _up(a):
@@ -163,16 +159,7 @@ print(h.hexdigest())
 
 
 def test_jit_and_numba_disable_jit_give_the_same_bits_on_a_short_run():
-    def run(disable):
-        env = dict(os.environ)
-        env.pop('NUMBA_DISABLE_JIT', None)
-        if disable:
-            env['NUMBA_DISABLE_JIT'] = '1'
-        out = subprocess.run([sys.executable, '-c', _SCRIPT], capture_output=True, text=True,
-                             env=env, cwd=REPO, check=True, timeout=300)
-        return out.stdout.strip()
-
-    jit, plain = run(False), run(True)
+    jit, plain = digest_with_and_without_jit(_SCRIPT)
     assert len(jit) == 64 and jit == plain
 
 

@@ -5,17 +5,13 @@ model modules on random states of every model and surface option, and the same b
 from __future__ import annotations
 
 from dataclasses import replace
-import os
-from pathlib import Path
-import subprocess
-import sys
 
+from conftest import digest_with_and_without_jit
 import numpy as np
 
 from fsw_process_model.params import ProcessParams
 from fsw_process_model.process import process_step, ProcessState
 
-REPO = Path(__file__).resolve().parents[1]
 FIELDS = ('k_d', 'c_d', 'plunge_depth', 'plunge_depth_nominal', 'plunge_depth_compensated',
           'plunge_rate', 'phase', 'temperature', 'fault')
 
@@ -112,16 +108,7 @@ print(h.hexdigest())
 
 
 def test_jit_and_numba_disable_jit_give_the_same_bits():
-    def run(disable):
-        env = dict(os.environ)
-        env.pop('NUMBA_DISABLE_JIT', None)
-        if disable:
-            env['NUMBA_DISABLE_JIT'] = '1'
-        out = subprocess.run([sys.executable, '-c', _SCRIPT], capture_output=True, text=True,
-                             env=env, cwd=REPO, check=True, timeout=300)
-        return out.stdout.strip()
-
-    jit, plain = run(False), run(True)
+    jit, plain = digest_with_and_without_jit(_SCRIPT)
     assert len(jit) == 64 and jit == plain
 
 
