@@ -173,7 +173,12 @@ def test_a_sigkilled_recorder_loses_under_one_percent_and_reindex_recovers_the_r
 
     done = _cli('reindex', str(out))
     assert done.returncode == 0, done.stderr
-    assert f'recovered {on_disk} messages' in done.stdout and 'had no summary' in done.stdout
+    assert 'had no summary' in done.stdout
+    # The writer flushes a chunk, then rewrites metadata.yaml: a kill between the two leaves
+    # the file one chunk (at most 50 ms of bag time) ahead of metadata.yaml's count.
+    recovered = int(re.search(r'recovered (\d+) messages', done.stdout).group(1))
+    assert on_disk <= recovered <= min(published, on_disk + len(FED) * int(0.05 / PERIOD + 1))
+    on_disk = recovered
     check_bag(out)  # CRCs of every chunk and of the data section
     assert bag_info(out).count == on_disk
     # Reader 1: rosbags; every topic holds its first messages in order, equal to those sent.
