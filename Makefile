@@ -112,7 +112,7 @@ $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
 # the compilation here, once); .stamp-kernel-src-* for the source tree's copy, which pytest
 # imports (the test targets).
 KERNELS := fsw_robot_sim/plant_kernel fsw_robot_sim/kinematics_kernel \
-  fsw_process_model/process_kernel
+  fsw_process_model/process_kernel launch_scripts/bags/records_kernel
 KERNEL_STAMPS := $(foreach k,$(KERNELS),$(VENV)/.stamp-kernel-$(notdir $(k)))
 KERNEL_SRC_STAMPS := $(foreach k,$(KERNELS),$(VENV)/.stamp-kernel-src-$(notdir $(k)))
 kernel_module = $(subst /,.,$(filter %/$(1),$(KERNELS)))

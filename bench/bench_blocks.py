@@ -1,9 +1,11 @@
 """Where a direct exchange spends its time: microseconds per exchange for each block, the bag's
-encoding and writing, and the routing between them (JSON).
+encoding (in bulk, topic by topic), assembling and writing, and the routing between them
+(JSON).
 
 The direct runner (``launch_scripts.graph.direct.DirectGraph``) is run for ``--duration`` of a
 scenario with a bag, every block's ``on_input`` (and the time master's ``advance``), every
-recorded topic's encoder and the batch writer's flush wrapped in a timer; what the loop spends
+recorded topic's bulk encoder, the bag writer's ``write_gathered`` and the batch's flush
+wrapped in a timer; what the loop spends
 outside them is the routing. The wrappers cost ~0.2 µs per call, so the parts add up to a bit
 more than the loop takes unwrapped (``total_us`` is the wrapped loop, ``unwrapped_us`` the
 same steps of a second cell without timers). The direct target of docs/architecture.md §8
@@ -63,12 +65,16 @@ def breakdown(name: str, duration: float) -> dict[str, Any]:
             blk.on_input = timed(f'block {node}', blk.on_input)   # type: ignore[method-assign]
         master = next(node for node, blk in cell.blocks.items() if blk is cell.master)
         cell.master.advance = timed(f'block {master} advance', cell.master.advance)
-        for key, (topic, enc, event, targets) in list(cell._plan.items()):
-            if enc is not None:
-                cell._plan[key] = (topic, timed('bag encode', enc), event, targets)
-        assert cell._batch is not None
-        cell._batch.flush = timed('bag write', cell._batch.flush)   # type: ignore[method-assign]
+        batch = cell._batch
+        assert batch is not None and cell.writer is not None
+        for c in batch.codecs:
+            c.encode_many = timed('bag encode', c.encode_many)   # type: ignore[method-assign]
+        batch.writer.write_gathered = timed(   # type: ignore[method-assign]
+            'bag write', batch.writer.write_gathered)
+        batch.flush = timed('bag flush', batch.flush)   # type: ignore[method-assign]
         total = _run(cell, steps)
+        # the flush's own part: gathering the values, placing the encoded bytes
+        acc['bag assemble'] = acc.pop('bag flush') - acc['bag encode'] - acc['bag write']
         plain_cell = _cell(name, duration, Path(d) / 'plain')
         plain = _run(plain_cell, steps)
         for c in (cell, plain_cell):

@@ -211,6 +211,66 @@ def test_write_records_gives_the_file_of_the_same_write_calls(tmp_path, ordered)
             (tmp_path / 'b' / 'bag' / name).read_bytes(), name
 
 
+def test_write_gathered_gives_the_file_of_the_same_write_calls(tmp_path):
+    # Payloads anywhere in the buffer (shuffled, some empty): the records are assembled by the
+    # compiled kernel (launch_scripts.bags.records_kernel); write() packs each head with struct.
+    messages = _messages(4000, seed=11)
+    messages[5:8] = [(t, s, b'') for t, s, _ in messages[5:8]]
+    policy = ChunkPolicy(period=0.0, size=65536, span=0.03, span_min_size=2000)
+    _write(tmp_path / 'a' / 'bag', messages, chunking=policy)
+    (tmp_path / 'b').mkdir()
+    w = BagWriter(tmp_path / 'b' / 'bag', TOPICS, chunking=policy)
+    rng = random.Random(5)
+    i = 0
+    while i < len(messages):
+        j = min(len(messages), i + rng.choice([1, 3, 400, 1200]))
+        batch = messages[i:j]
+        place = list(range(len(batch)))
+        rng.shuffle(place)
+        lo = np.zeros(len(batch), dtype=np.int64)
+        hi = np.zeros(len(batch), dtype=np.int64)
+        pos = 7   # bytes before the first payload belong to no message
+        for k in place:
+            lo[k], hi[k] = pos, pos + len(batch[k][2])
+            pos = int(hi[k])
+        buf = bytearray(rng.randbytes(pos + 5))
+        for k, (_, _, raw) in enumerate(batch):
+            buf[lo[k]:hi[k]] = raw
+        w.write_gathered([t for t, _, _ in batch], np.array([s for _, s, _ in batch]),
+                         bytes(buf), lo, hi)
+        i = j
+    w.close()
+    assert w.chunk_count > 40
+    for name in ('bag.mcap', 'metadata.yaml'):
+        assert (tmp_path / 'a' / 'bag' / name).read_bytes() == \
+            (tmp_path / 'b' / 'bag' / name).read_bytes(), name
+
+
+def test_records_kernel_gives_the_same_bytes_with_and_without_numba_jit():
+    from conftest import digest_with_and_without_jit
+
+    script = '''
+import hashlib
+import numpy as np
+from launch_scripts.bags.records_kernel import HEAD_SIZE, message_records
+rng = np.random.default_rng(1)
+n = 3000
+sizes = rng.integers(0, 300, n)
+src = rng.integers(0, 256, int(sizes.sum()) + 10, dtype=np.uint8)
+lo = rng.permutation(np.cumsum(sizes) - sizes)[:n]
+hi = lo + sizes[:n]
+lo, hi = lo.astype(np.int64), np.minimum(hi, src.size).astype(np.int64)
+starts = np.zeros(n + 1, dtype=np.int64)
+np.cumsum(hi - lo + HEAD_SIZE, out=starts[1:])
+out = np.empty(int(starts[-1]), dtype=np.uint8)
+stamps = rng.integers(0, 2**63 - 1, n, dtype=np.int64)
+message_records(rng.integers(0, 2**16, n, dtype=np.uint16), stamps, src, lo, hi, starts, out)
+print(hashlib.sha256(out.tobytes()).hexdigest())
+'''
+    jit, plain = digest_with_and_without_jit(script)
+    assert len(jit) == 64 and jit == plain
+
+
 def test_write_records_through_rosbags_writer_gives_its_file_too(tmp_path):
     messages = _messages(300, seed=9)
     _write(tmp_path / 'a' / 'bag', messages, fast=False)
@@ -274,6 +334,15 @@ def test_bad_chunking_and_bad_batches_are_refused_naming_the_argument(tmp_path):
         w.write_records('/clock', np.array([-1]), b'12345678', np.array([0, 8]))
     with pytest.raises(ValueError, match='2 topics for 1 messages'):
         w.write_records(['/clock'] * 2, np.array([1]), b'12345678', np.array([0, 8]))
+    one = np.array([1])
+    with pytest.raises(ValueError, match=r'payload bounds 0 <= lo <= hi <= 8 \(the bytes of buf'):
+        w.write_gathered(['/clock'], one, b'12345678', np.array([4]), np.array([9]))
+    with pytest.raises(ValueError, match='1 topics need 1 stamps >= 0'):
+        w.write_gathered(['/clock'], np.array([-1]), b'12345678', np.array([0]), np.array([8]))
+    with pytest.raises(ValueError, match='2 topics need 2 stamps'):
+        w.write_gathered(['/clock'] * 2, one, b'12345678', np.array([0]), np.array([8]))
+    with pytest.raises(ValueError, match="topic '/nope' is not in this bag"):
+        w.write_gathered(['/nope'], one, b'12345678', np.array([0]), np.array([8]))
     w.close()
     assert w.counts == {'/clock': 0}
 

@@ -371,3 +371,59 @@ def test_batch_encoders_refuse_wrong_shapes_and_stamps_outside_int32_seconds():
         cdr.clock_many(np.array([2**31 * 10**9]))
     with pytest.raises(ValueError, match='stamps_ns must be a 1-D integer array'):
         cdr.clock_many(np.array([1.5]))
+
+
+def _codec_values(msgtype: str, rng: random.Random, n: int, ragged: bool) -> list:
+    """n values of a topic of type ``msgtype`` as its codec takes them
+    (``launch_scripts.common.codec``); ``ragged``: vectors of unequal lengths where the type has
+    sequences (the bulk encoder falls back on one encode per message)."""
+    def vec(m):
+        return np.array(_values(rng, m))
+    kind = msgtype.rsplit('/', 1)[-1]
+    out = []
+    for i in range(n):
+        if kind == 'Clock':
+            out.append(None)
+        elif kind == 'JointState':
+            m = 0 if ragged and i % 3 == 1 else 6
+            out.append((vec(6), vec(m), vec(6) if rng.random() < 0.5 and ragged else ()))
+        elif kind == 'PoseStamped':
+            out.append((vec(3), vec(4)))
+        elif kind in ('TwistStamped', 'WrenchStamped'):
+            out.append(vec(6))
+        elif kind == 'Vector3Stamped':
+            out.append(vec(3))
+        elif kind == 'Temperature':
+            out.append(tuple(_values(rng, 2)))
+        elif kind == 'Float64':
+            out.append(_values(rng, 1)[0])
+        elif kind == 'Bool':
+            out.append(rng.random() < 0.5)
+        elif kind == 'String':
+            out.append(rng.choice(['', 'weld', '{"a": 1}', 'ü' * rng.randrange(5)]))
+        elif kind == 'Float64MultiArray':
+            out.append(vec(rng.choice([0, 2, 9]) if ragged else 4))
+        else:   # TFMessage, MarkerArray: the block's CDR bytes
+            out.append(rng.randbytes(rng.randrange(4, 300)))
+    return out
+
+
+@pytest.mark.parametrize('ragged', [False, True])
+def test_codec_encode_many_equals_one_encode_per_message_for_every_topic_of_the_cell(ragged):
+    from launch_scripts.graph.description import CELL, codec
+
+    rng = random.Random(f'encode_many {ragged}')
+    for topic in CELL.catalogue.values():
+        c = codec(topic)
+        for n in (1, 3, 250):
+            stamps = [rng.choice(STAMPS) for _ in range(n)]
+            values = _codec_values(topic.msgtype, rng, n, ragged)
+            buf, offsets = c.encode_many(stamps, values)
+            assert offsets.dtype == np.int64 and offsets.shape == (n + 1,)
+            assert offsets[0] == 0 and offsets[-1] == len(buf)
+            assert [buf[offsets[i]:offsets[i + 1]] for i in range(n)] == \
+                [c.encode(s, v) for s, v in zip(stamps, values)], topic.name
+    empty, off = codec(CELL.catalogue['/clock']).encode_many([], [])
+    assert empty == b'' and off.tolist() == [0]
+    with pytest.raises(ValueError, match='/clock: 2 stamps for 1 values'):
+        codec(CELL.catalogue['/clock']).encode_many([1, 2], [None])

@@ -44,9 +44,6 @@ from launch_scripts.common.paramspec import as_dict, build, param
 FAST_MCAP_ROSBAGS = '0.11.9'
 
 _HEAD = rec.MESSAGE_HEAD
-# A Message record's 31 bytes before its data, as a packed numpy record.
-_HEAD_DTYPE = np.dtype([('op', 'u1'), ('len', '<u8'), ('cid', '<u2'), ('seq', '<u4'),
-                        ('log', '<u8'), ('pub', '<u8')])
 _HEAD_SIZE = _HEAD.size
 
 
@@ -73,6 +70,21 @@ class ChunkPolicy:
                                'span closes it; bounds the closes when stamps of two clocks '
                                'mix (sim-time headers, wall-time receipt stamps)',
                                source='[est: the cell writes ~17 kB per 50 ms of sim time]')
+
+
+_RECORDS: Any = None
+
+
+def records_kernel() -> Any:
+    """The compiled record assembly (:mod:`launch_scripts.bags.records_kernel`), imported at
+    the first bulk write (numba's import, ~0.4 s, is left to the writers that write in bulk;
+    the direct runner loads it when it is built)."""
+    global _RECORDS
+    if _RECORDS is None:
+        from launch_scripts.bags import records_kernel as kern
+        kern.warm()
+        _RECORDS = kern
+    return _RECORDS
 
 
 def _fast_mcap_ok(writer: Writer) -> bool:
@@ -301,19 +313,43 @@ class BagWriter:
                                             or off[-1] > data.size)):
             raise ValueError(f'write_records: offsets must be {n + 1} non-decreasing offsets '
                              f'into the {data.size} bytes of buf, got shape {off.shape}')
-        cids = self._channel_ids(topics, n)
+        self._append(self._channel_ids(topics, n), stamps, data, off[:-1], off[1:])
+
+    def write_gathered(self, topics: Sequence[str], stamps_ns: NDArray[np.int64], buf: bytes,
+                       lo: NDArray[np.int64], hi: NDArray[np.int64]) -> None:
+        """:meth:`write_records` with the N payloads anywhere in ``buf``: message i is
+        ``buf[lo[i]:hi[i]]`` on ``topics[i]``, stamped ``stamps_ns[i]`` (int64 arrays; the
+        caller's, e.g. the direct runner's, which builds them itself)."""
+        if self.closed:
+            raise RuntimeError(f'{self.path}: write_gathered after the bag was closed')
+        n = len(topics)
+        data = np.frombuffer(buf, dtype=np.uint8)
+        if not (stamps_ns.shape == lo.shape == hi.shape == (n,)) or (n and (
+                stamps_ns.min() < 0 or lo.min() < 0 or np.any(hi < lo)
+                or hi.max() > data.size)):
+            raise ValueError(f'write_gathered: {n} topics need {n} stamps >= 0 and {n} '
+                             f'payload bounds 0 <= lo <= hi <= {data.size} (the bytes of buf)')
+        self._append(self._channel_ids(topics, n), stamps_ns.astype(np.int64, copy=False),
+                     data, lo.astype(np.int64, copy=False), hi.astype(np.int64, copy=False))
+
+    def _append(self, cids: NDArray[np.uint16], stamps: NDArray[np.int64],
+                data: NDArray[np.uint8], lo: NDArray[np.int64], hi: NDArray[np.int64]) -> None:
+        """Append N checked messages (payload i ``data[lo[i]:hi[i]]``)."""
+        n = cids.size
         if not n:
             return
         if not self._fast:
             names = {cid: t for t, cid in self._ids.items()}
             for i in range(n):
-                self.write(names[int(cids[i])], int(stamps[i]),
-                           data[off[i]:off[i + 1]].tobytes())
+                self.write(names[int(cids[i])], int(stamps[i]), data[lo[i]:hi[i]].tobytes())
             return
         per = np.bincount(cids, minlength=max(self._ids.values()) + 1)
         for topic, cid in self._ids.items():
             self.counts[topic] += int(per[cid])
-        records, starts = _message_records(cids, stamps, data, off)
+        starts = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(hi - lo + _HEAD_SIZE, out=starts[1:])
+        records = np.empty(int(starts[-1]), dtype=np.uint8)
+        records_kernel().message_records(cids, stamps, data, lo, hi, starts, records)
         view = memoryview(records)
         monotone = bool(np.all(stamps[1:] >= stamps[:-1]))
         i = 0
@@ -434,51 +470,6 @@ class BagWriter:
         self._file.write(rec.finish(summary, at=self._pos, data_crc=self._crc))
         self._file.close()
         self._meta.finish(self._live.text(counts, self._t0, self._t1))
-
-
-def _message_records(cids: NDArray[np.uint16], stamps: NDArray[np.int64],
-                     data: NDArray[np.uint8], off: NDArray[np.int64]
-                     ) -> tuple[NDArray[np.uint8], NDArray[np.int64]]:
-    """The MCAP Message records of N messages, concatenated, and their N + 1 start offsets."""
-    m = cids.size
-    sizes = np.diff(off)
-    head = np.empty(m, dtype=_HEAD_DTYPE)
-    head['op'] = 0x05
-    head['len'] = sizes + (_HEAD_SIZE - 9)
-    head['cid'] = cids
-    head['seq'] = 0
-    head['log'] = stamps
-    head['pub'] = stamps
-    payload = data[off[0]:off[-1]]
-    starts = np.empty(m + 1, dtype=np.int64)
-    starts[:-1] = _HEAD_SIZE * np.arange(m, dtype=np.int64) + (off[:-1] - off[0])
-    starts[-1] = _HEAD_SIZE * m + payload.size
-    # Records that repeat with a short period p (what interleave() gives: the same topics, of
-    # the same sizes, every exchange): rows of p records, built column block by block.
-    again = np.flatnonzero(cids[1:65] == cids[0])
-    p = int(again[0]) + 1 if again.size else m
-    if p <= 64 and m % p == 0 and np.array_equal(
-            sizes.reshape(-1, p), np.broadcast_to(sizes[:p], (m // p, p))):
-        k = m // p
-        widths = sizes[:p].tolist()
-        rows = np.empty((k, _HEAD_SIZE * p + sum(widths)), dtype=np.uint8)
-        heads = head.view(np.uint8).reshape(k, p, _HEAD_SIZE)
-        pay = payload.reshape(k, -1) if payload.size else payload.reshape(k, 0)
-        col = pcol = 0
-        for j, w in enumerate(widths):
-            rows[:, col:col + _HEAD_SIZE] = heads[:, j, :]
-            col += _HEAD_SIZE
-            rows[:, col:col + w] = pay[:, pcol:pcol + w]
-            col += w
-            pcol += w
-        return rows.reshape(-1), starts
-    out = np.empty(int(starts[-1]), dtype=np.uint8)
-    at = (starts[:-1, None] + np.arange(_HEAD_SIZE)).ravel()
-    rest = np.ones(out.size, dtype=bool)
-    rest[at] = False
-    out[at] = head.view(np.uint8)
-    out[rest] = payload
-    return out, starts
 
 
 def interleave(parts: Sequence[tuple[str, ArrayLike, bytes, ArrayLike]]

@@ -17,6 +17,10 @@ for byte what rosbags' serialiser gives) and back. Values by type:
 ``tf2_msgs/msg/TFMessage``, ``visualization_msgs/msg/MarkerArray``  their CDR bytes
 ==================================  ========================================================
 
+:meth:`Codec.encode_many` encodes N values of one topic in one call (numpy, the fixed layouts
+of ``launch_scripts.common.cdr``): the same bytes as N :meth:`Codec.encode` calls, which it
+falls back on for the variable layouts and for values of unequal lengths.
+
 Decoding checks the structure — encapsulation, length, ``frame_id``, joint names and the
 lengths of the joint vectors — and raises :class:`~launch_scripts.common.errors.BadMessage`
 with the reason (``frame``, ``names``, ``length``, ``malformed``) and a one-line text; values
@@ -29,6 +33,7 @@ import struct
 from typing import Any, Callable, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from launch_scripts.common import cdr
 from launch_scripts.common.errors import BadMessage
@@ -71,6 +76,9 @@ class Codec:
         kind = msgtype.rsplit('/', 1)[-1]
         self.encode: Callable[[int, Any], bytes]
         self.decode: Callable[[bytes], tuple[int, Any]]
+        # (stamps (N,) int64, N values) -> (buf, offsets) of the fixed layouts, else None.
+        self._many: Callable[[NDArray[np.int64], list[Any]],
+                             tuple[bytes, NDArray[np.int64]]] | None = None
         n = {'PoseStamped': 7, 'TwistStamped': 6, 'WrenchStamped': 6, 'Vector3Stamped': 3,
              'Temperature': 2}.get(kind)
         if n is not None:
@@ -81,26 +89,76 @@ class Codec:
                 self._enc_temp if kind == 'Temperature' else self._enc_stamped)
             self.decode = self._dec_stamped
             self._split = kind
+            self._many = self._many_stamped
         elif kind == 'JointState':
             self._js = cdr.JointStates(frame, self.names)
             self.encode = self._enc_js
             self.decode = self._dec_js
+            self._many = self._many_js
         elif kind == 'Clock':
             self.encode, self.decode = self._enc_clock, self._dec_clock
+            self._many = self._many_clock
         elif kind == 'Float64':
             self.encode, self.decode = self._enc_f64, self._dec_f64
+            self._many = self._many_f64
         elif kind == 'Bool':
             self.encode, self.decode = self._enc_bool, self._dec_bool
         elif kind == 'String':
             self.encode, self.decode = self._enc_str, self._dec_str
         elif kind == 'Float64MultiArray':
             self.encode, self.decode = self._enc_multi, self._dec_multi
+            self._many = self._many_multi
         elif kind in ('TFMessage', 'MarkerArray'):
             # Variable-layout observation messages: the block encodes them (``cdr.tf_message``,
             # ``cdr.marker_array``); the value is the CDR bytes.
             self.encode, self.decode = self._enc_raw, self._dec_raw
         else:
             raise ValueError(f'no codec for message type {msgtype!r}')
+
+    def encode_many(self, stamps_ns: Sequence[int] | NDArray[np.int64], values: Sequence[Any]
+                    ) -> tuple[bytes, NDArray[np.int64]]:
+        """``(buf, offsets)`` of N messages: message i, ``encode(stamps_ns[i], values[i])``, is
+        ``buf[offsets[i]:offsets[i + 1]]`` (offsets (N + 1,), from 0)."""
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        values = list(values)
+        if stamps.shape != (len(values),):
+            raise ValueError(f'{self.topic}: {stamps.size} stamps for {len(values)} values')
+        if self._many is not None and values:
+            try:
+                return self._many(stamps, values)
+            except ValueError:   # unequal lengths (ragged) or a malformed value:
+                pass             # per message, which encodes or names what is wrong
+        raws = [self.encode(ns, v) for ns, v in zip(stamps.tolist(), values)]
+        offsets = np.zeros(len(raws) + 1, dtype=np.int64)
+        np.cumsum([len(r) for r in raws], out=offsets[1:])
+        return b''.join(raws), offsets
+
+    def _many_stamped(self, stamps: NDArray[np.int64], values: list[Any]
+                      ) -> tuple[bytes, NDArray[np.int64]]:
+        if self._split == 'PoseStamped':
+            rows = np.concatenate([np.array([v[0] for v in values], dtype=np.float64),
+                                   np.array([v[1] for v in values], dtype=np.float64)], axis=1)
+        else:
+            rows = np.array(values, dtype=np.float64)
+        return self._stamped.pack_many(stamps, rows)
+
+    def _many_js(self, stamps: NDArray[np.int64], values: list[Any]
+                 ) -> tuple[bytes, NDArray[np.int64]]:
+        cols = [np.array([v[k] for v in values], dtype=np.float64).reshape(len(values), -1)
+                for k in range(3)]
+        return self._js.pack_many(stamps, *cols)
+
+    def _many_clock(self, stamps: NDArray[np.int64], values: list[Any]
+                    ) -> tuple[bytes, NDArray[np.int64]]:
+        return cdr.clock_many(stamps)
+
+    def _many_f64(self, stamps: NDArray[np.int64], values: list[Any]
+                  ) -> tuple[bytes, NDArray[np.int64]]:
+        return cdr.float64_many(np.array(values, dtype=np.float64))
+
+    def _many_multi(self, stamps: NDArray[np.int64], values: list[Any]
+                    ) -> tuple[bytes, NDArray[np.int64]]:
+        return cdr.float64_multi_array_many(np.array(values, dtype=np.float64))
 
     # --- stamped fixed-length types ----------------------------------------------------------
 

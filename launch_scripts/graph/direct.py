@@ -16,9 +16,10 @@ direct bag byte-identical from run to run. Of the outputs one input causes, the 
 written after the others, as the direct runner did before the blocks existed: with the process
 block's order (the process node's of then), every message of the topics the runners of then
 recorded sits at the same place in a direct or lockstep bag as it did. Messages are encoded
-(the topics' codecs) only for the topics that are written to the bag; a topic nobody records
-costs its routing only. An event message (no stamp) is stamped with the sim time of the round
-that published it, which is what a receiving node's clock reads in lockstep.
+(the topics' codecs, in bulk at each write to the bag) only for the topics that are written to
+the bag; a topic nobody records costs its routing only. An event message (no stamp) is stamped
+with the sim time of the round that published it, which is what a receiving node's clock reads
+in lockstep.
 """
 
 from __future__ import annotations
@@ -30,44 +31,65 @@ from typing import Any, Sequence
 import numpy as np
 
 from launch_scripts.bags.catalogue import topics_of
-from launch_scripts.bags.writer import BagWriter, ChunkPolicy
+from launch_scripts.bags.writer import BagWriter, ChunkPolicy, records_kernel
 from launch_scripts.common.block import Block, Out
+from launch_scripts.common.codec import Codec
 from launch_scripts.graph.description import CELL, codec, Graph
 from launch_scripts.graph.outcome import block_reports, RunOutcome
 from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
 
 
-def _no_write(topic: str, ns: int, raw: bytes) -> None:
+def _no_write(topic: int, ns: int, value: Any) -> None:
     """The writer of a run without a bag (never called: nothing is recorded)."""
 
 
 class _Batch:
-    """Messages gathered for :meth:`BagWriter.write_records`: the bag is the same file as
-    with one :meth:`BagWriter.write` per message (its chunks are closed by size and message
-    time only), written in one call per ``size`` messages instead."""
+    """Messages gathered for :meth:`BagWriter.write_gathered`, kept as values and encoded at
+    each flush, topic by topic in one call each (:meth:`Codec.encode_many`: the same bytes as
+    one ``encode`` per message), placed by the writer's record assembly. The bag is the same
+    file as with one :meth:`BagWriter.write` per message (its chunks are closed by size and
+    message time only), written in one call per ``size`` messages instead. A value is encoded
+    up to ``size`` messages after it was published: the blocks publish values they never
+    change afterwards (a direct run and a lockstep run, which encodes at once, give the same
+    bag: ``test_graph.py``)."""
 
-    def __init__(self, writer: BagWriter, size: int = 4096) -> None:
+    def __init__(self, writer: BagWriter, topics: Sequence[str], codecs: Sequence[Codec],
+                 size: int = 4096) -> None:
         self.writer, self.size = writer, size
-        self.topics: list[str] = []
+        self.names, self.codecs = list(topics), list(codecs)
+        self.tids: list[int] = []
         self.stamps: list[int] = []
-        self.raws: list[bytes] = []
+        self.values: list[Any] = []
 
-    def write(self, topic: str, ns: int, raw: bytes) -> None:
-        self.topics.append(topic)
+    def write(self, tid: int, ns: int, value: Any) -> None:
+        self.tids.append(tid)
         self.stamps.append(ns)
-        self.raws.append(raw)
-        if len(self.raws) >= self.size:
+        self.values.append(value)
+        if len(self.values) >= self.size:
             self.flush()
 
     def flush(self) -> None:
-        if not self.raws:
+        n = len(self.values)
+        if not n:
             return
-        offsets = np.zeros(len(self.raws) + 1, dtype=np.int64)
-        np.cumsum([len(r) for r in self.raws], out=offsets[1:])
-        self.writer.write_records(self.topics, np.array(self.stamps, dtype=np.int64),
-                                  b''.join(self.raws), offsets)
-        self.topics, self.stamps, self.raws = [], [], []
+        tids = np.array(self.tids, dtype=np.intp)
+        stamps = np.array(self.stamps, dtype=np.int64)
+        values = self.values
+        order = np.argsort(tids, kind='stable')
+        lo = np.empty(n, dtype=np.int64)
+        hi = np.empty(n, dtype=np.int64)
+        bufs, base = [], 0
+        for idx in np.split(order, np.flatnonzero(np.diff(tids[order])) + 1):
+            buf, off = self.codecs[int(tids[idx[0]])].encode_many(
+                stamps[idx], [values[i] for i in idx.tolist()])
+            lo[idx] = off[:-1] + base
+            hi[idx] = off[1:] + base
+            bufs.append(buf)
+            base += len(buf)
+        names = self.names
+        self.writer.write_gathered([names[t] for t in self.tids], stamps, b''.join(bufs), lo, hi)
+        self.tids, self.stamps, self.values = [], [], []
 
 
 class DirectGraph:
@@ -101,16 +123,24 @@ class DirectGraph:
         for spec in graph.nodes:
             for i in spec.inputs:
                 consumers.setdefault(i.topic, []).append((index[spec.name], i.port))
-        # (node, output port) -> (topic, encoder if recorded, event topic,
-        # [(consumer index, input port)]): the routing worked out once.
-        self._plan: dict[tuple[str, str], tuple[str, Any, bool, list[tuple[int, str]]]] = {}
+        # (node, output port) -> (index of the topic among the recorded ones or None, event
+        # topic, [(consumer index, input port)]): the routing worked out once.
+        self._plan: dict[tuple[str, str], tuple[int | None, bool, list[tuple[int, str]]]] = {}
+        written: list[str] = []
         for spec in graph.nodes:
             for o in spec.outputs:
                 top = catalogue[o.topic]
-                enc = codec(top).encode if o.topic in recorded else None
-                self._plan[spec.name, o.port] = (o.topic, enc, top.qos == 'event',
+                tid = None
+                if o.topic in recorded:
+                    if o.topic not in written:
+                        written.append(o.topic)
+                    tid = written.index(o.topic)
+                self._plan[spec.name, o.port] = (tid, top.qos == 'event',
                                                  consumers.get(o.topic, []))
-        self._batch = _Batch(writer) if writer is not None else None
+        self._batch = None if writer is None else _Batch(
+            writer, written, [codec(catalogue[t]) for t in written])
+        if writer is not None:
+            records_kernel()   # numba's import and cache now, not at the first flush
         self._write = self._batch.write if self._batch is not None else _no_write
         self.notes: list[tuple[str, str, str]] = []   # (node, level, text)
 
@@ -138,22 +168,22 @@ class DirectGraph:
         docstring) and into the consumers' inboxes; whether any consumer got one."""
         plan, write = self._plan, self._write
         routed = False
-        events: list[tuple[str, int, bytes]] = []
+        events: list[tuple[int, int, Any]] = []
         for port, ns, value in outs:
             entry = plan.get((node, port))
             if entry is None:  # an optional output this run does not publish
                 continue
-            topic, enc, event, targets = entry
-            if enc is not None:
+            tid, event, targets = entry
+            if tid is not None:
                 if event:
-                    events.append((topic, ns, enc(ns, value)))
+                    events.append((tid, ns, value))
                 else:
-                    write(topic, ns, enc(ns, value))
+                    write(tid, ns, value)
             for k, in_port in targets:
                 inbox[k].append((in_port, ns, value))
                 routed = True
-        for topic, ns, raw in events:
-            write(topic, ns, raw)
+        for tid, ns, value in events:
+            write(tid, ns, value)
         return routed
 
     def _deliver(self, inbox: list[list[Any]]) -> None:
