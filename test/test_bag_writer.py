@@ -236,8 +236,9 @@ def test_write_gathered_gives_the_file_of_the_same_write_calls(tmp_path):
         buf = bytearray(rng.randbytes(pos + 5))
         for k, (_, _, raw) in enumerate(batch):
             buf[lo[k]:hi[k]] = raw
-        w.write_gathered([t for t, _, _ in batch], np.array([s for _, s, _ in batch]),
-                         bytes(buf), lo, hi)
+        names = sorted({t for t, _, _ in batch})
+        which = np.array([names.index(t) for t, _, _ in batch])
+        w.write_gathered(names, which, np.array([s for _, s, _ in batch]), bytes(buf), lo, hi)
         i = j
     w.close()
     assert w.chunk_count > 40
@@ -334,15 +335,18 @@ def test_bad_chunking_and_bad_batches_are_refused_naming_the_argument(tmp_path):
         w.write_records('/clock', np.array([-1]), b'12345678', np.array([0, 8]))
     with pytest.raises(ValueError, match='2 topics for 1 messages'):
         w.write_records(['/clock'] * 2, np.array([1]), b'12345678', np.array([0, 8]))
-    one = np.array([1])
+    one, zero = np.array([1]), np.array([0])
     with pytest.raises(ValueError, match=r'payload bounds 0 <= lo <= hi <= 8 \(the bytes of buf'):
-        w.write_gathered(['/clock'], one, b'12345678', np.array([4]), np.array([9]))
-    with pytest.raises(ValueError, match='1 topics need 1 stamps >= 0'):
-        w.write_gathered(['/clock'], np.array([-1]), b'12345678', np.array([0]), np.array([8]))
-    with pytest.raises(ValueError, match='2 topics need 2 stamps'):
-        w.write_gathered(['/clock'] * 2, one, b'12345678', np.array([0]), np.array([8]))
+        w.write_gathered(['/clock'], zero, one, b'12345678', np.array([4]), np.array([9]))
+    with pytest.raises(ValueError, match='1 messages need 1 topic indexes into the 1 topics, 1 '
+                       'stamps >= 0'):
+        w.write_gathered(['/clock'], zero, np.array([-1]), b'12345678', zero, np.array([8]))
+    with pytest.raises(ValueError, match='1 messages need 1 topic indexes into the 1 topics'):
+        w.write_gathered(['/clock'], one, one, b'12345678', zero, np.array([8]))
+    with pytest.raises(ValueError, match='2 messages need 2 topic indexes'):
+        w.write_gathered(['/clock'], np.array([0, 0]), one, b'12345678', zero, np.array([8]))
     with pytest.raises(ValueError, match="topic '/nope' is not in this bag"):
-        w.write_gathered(['/nope'], one, b'12345678', np.array([0]), np.array([8]))
+        w.write_gathered(['/nope'], zero, one, b'12345678', zero, np.array([8]))
     w.close()
     assert w.counts == {'/clock': 0}
 

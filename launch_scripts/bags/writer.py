@@ -315,22 +315,25 @@ class BagWriter:
                              f'into the {data.size} bytes of buf, got shape {off.shape}')
         self._append(self._channel_ids(topics, n), stamps, data, off[:-1], off[1:])
 
-    def write_gathered(self, topics: Sequence[str], stamps_ns: NDArray[np.int64], buf: bytes,
-                       lo: NDArray[np.int64], hi: NDArray[np.int64]) -> None:
+    def write_gathered(self, topics: Sequence[str], which: NDArray[np.intp],
+                       stamps_ns: NDArray[np.int64], buf: bytes, lo: NDArray[np.int64],
+                       hi: NDArray[np.int64]) -> None:
         """:meth:`write_records` with the N payloads anywhere in ``buf``: message i is
-        ``buf[lo[i]:hi[i]]`` on ``topics[i]``, stamped ``stamps_ns[i]`` (int64 arrays; the
-        caller's, e.g. the direct runner's, which builds them itself)."""
+        ``buf[lo[i]:hi[i]]`` on ``topics[which[i]]``, stamped ``stamps_ns[i]`` (integer arrays
+        (N,); the caller's, e.g. the direct runner's, which builds them itself)."""
         if self.closed:
             raise RuntimeError(f'{self.path}: write_gathered after the bag was closed')
-        n = len(topics)
+        n = which.size
         data = np.frombuffer(buf, dtype=np.uint8)
-        if not (stamps_ns.shape == lo.shape == hi.shape == (n,)) or (n and (
-                stamps_ns.min() < 0 or lo.min() < 0 or np.any(hi < lo)
-                or hi.max() > data.size)):
-            raise ValueError(f'write_gathered: {n} topics need {n} stamps >= 0 and {n} '
-                             f'payload bounds 0 <= lo <= hi <= {data.size} (the bytes of buf)')
-        self._append(self._channel_ids(topics, n), stamps_ns.astype(np.int64, copy=False),
-                     data, lo.astype(np.int64, copy=False), hi.astype(np.int64, copy=False))
+        if not (which.shape == stamps_ns.shape == lo.shape == hi.shape == (n,)) or (n and (
+                which.min() < 0 or which.max() >= len(topics) or stamps_ns.min() < 0
+                or lo.min() < 0 or np.any(hi < lo) or hi.max() > data.size)):
+            raise ValueError(f'write_gathered: {n} messages need {n} topic indexes into the '
+                             f'{len(topics)} topics, {n} stamps >= 0 and {n} payload bounds '
+                             f'0 <= lo <= hi <= {data.size} (the bytes of buf)')
+        cids = self._channel_ids(list(topics), len(topics))[which]
+        self._append(cids, stamps_ns.astype(np.int64, copy=False), data,
+                     lo.astype(np.int64, copy=False), hi.astype(np.int64, copy=False))
 
     def _append(self, cids: NDArray[np.uint16], stamps: NDArray[np.int64],
                 data: NDArray[np.uint8], lo: NDArray[np.int64], hi: NDArray[np.int64]) -> None:

@@ -40,42 +40,38 @@ from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
 
 
-def _no_write(topic: int, ns: int, value: Any) -> None:
+def _no_write(message: tuple[int, int, Any]) -> None:
     """The writer of a run without a bag (never called: nothing is recorded)."""
 
 
 class _Batch:
-    """Messages gathered for :meth:`BagWriter.write_gathered`, kept as values and encoded at
-    each flush, topic by topic in one call each (:meth:`Codec.encode_many`: the same bytes as
-    one ``encode`` per message), placed by the writer's record assembly. The bag is the same
-    file as with one :meth:`BagWriter.write` per message (its chunks are closed by size and
-    message time only), written in one call per ``size`` messages instead. A value is encoded
-    up to ``size`` messages after it was published: the blocks publish values they never
-    change afterwards (a direct run and a lockstep run, which encodes at once, give the same
-    bag: ``test_graph.py``)."""
+    """Messages gathered for :meth:`BagWriter.write_gathered`, kept as values (``rows`` of
+    ``(topic index, stamp, value)``) and encoded at each flush, topic by topic in one call each
+    (:meth:`Codec.encode_many`: the same bytes as one ``encode`` per message), placed by the
+    writer's record assembly. The bag is the same file as with one :meth:`BagWriter.write` per
+    message (its chunks are closed by size and message time only), written in one call per
+    ``size`` messages or so instead (:meth:`DirectGraph.step` flushes when ``full``). A value
+    is encoded up to an exchange after ``size`` messages after it was published: the blocks
+    publish values they never change afterwards (a direct run and a lockstep run, which
+    encodes at once, give the same bag: ``test_graph.py``)."""
 
     def __init__(self, writer: BagWriter, topics: Sequence[str], codecs: Sequence[Codec],
                  size: int = 4096) -> None:
         self.writer, self.size = writer, size
         self.names, self.codecs = list(topics), list(codecs)
-        self.tids: list[int] = []
-        self.stamps: list[int] = []
-        self.values: list[Any] = []
+        self.rows: list[tuple[int, int, Any]] = []
 
-    def write(self, tid: int, ns: int, value: Any) -> None:
-        self.tids.append(tid)
-        self.stamps.append(ns)
-        self.values.append(value)
-        if len(self.values) >= self.size:
-            self.flush()
+    @property
+    def full(self) -> bool:
+        return len(self.rows) >= self.size
 
     def flush(self) -> None:
-        n = len(self.values)
+        n = len(self.rows)
         if not n:
             return
-        tids = np.array(self.tids, dtype=np.intp)
-        stamps = np.array(self.stamps, dtype=np.int64)
-        values = self.values
+        tid_list, stamp_list, values = zip(*self.rows)
+        tids = np.array(tid_list, dtype=np.intp)
+        stamps = np.array(stamp_list, dtype=np.int64)
         order = np.argsort(tids, kind='stable')
         lo = np.empty(n, dtype=np.int64)
         hi = np.empty(n, dtype=np.int64)
@@ -87,9 +83,8 @@ class _Batch:
             hi[idx] = off[1:] + base
             bufs.append(buf)
             base += len(buf)
-        names = self.names
-        self.writer.write_gathered([names[t] for t in self.tids], stamps, b''.join(bufs), lo, hi)
-        self.tids, self.stamps, self.values = [], [], []
+        self.writer.write_gathered(self.names, tids, stamps, b''.join(bufs), lo, hi)
+        self.rows.clear()   # the same list: DirectGraph appends to it through its method
 
 
 class DirectGraph:
@@ -123,11 +118,12 @@ class DirectGraph:
         for spec in graph.nodes:
             for i in spec.inputs:
                 consumers.setdefault(i.topic, []).append((index[spec.name], i.port))
-        # (node, output port) -> (index of the topic among the recorded ones or None, event
-        # topic, [(consumer index, input port)]): the routing worked out once.
-        self._plan: dict[tuple[str, str], tuple[int | None, bool, list[tuple[int, str]]]] = {}
+        # For each node (in order), output port -> (index of the topic among the recorded ones
+        # or None, event topic, [(consumer index, input port)]): the routing worked out once.
+        self._plans: list[dict[str, tuple[int | None, bool, list[tuple[int, str]]]]] = []
         written: list[str] = []
         for spec in graph.nodes:
+            plan = {}
             for o in spec.outputs:
                 top = catalogue[o.topic]
                 tid = None
@@ -135,13 +131,15 @@ class DirectGraph:
                     if o.topic not in written:
                         written.append(o.topic)
                     tid = written.index(o.topic)
-                self._plan[spec.name, o.port] = (tid, top.qos == 'event',
-                                                 consumers.get(o.topic, []))
+                plan[o.port] = (tid, top.qos == 'event', consumers.get(o.topic, []))
+            self._plans.append(plan)
+        self._blocks = [self.blocks[name] for name in self.order]
+        self._master_index = index[self._master]
         self._batch = None if writer is None else _Batch(
             writer, written, [codec(catalogue[t]) for t in written])
         if writer is not None:
             records_kernel()   # numba's import and cache now, not at the first flush
-        self._write = self._batch.write if self._batch is not None else _no_write
+        self._write = self._batch.rows.append if self._batch is not None else _no_write
         self.notes: list[tuple[str, str, str]] = []   # (node, level, text)
 
     def flush(self) -> None:
@@ -163,14 +161,14 @@ class DirectGraph:
         """Sim time [ns] (the time master's)."""
         return int(self.master.t_ns)
 
-    def _emit(self, node: str, outs: list[Out], inbox: list[list[Any]]) -> bool:
-        """Write ``node``'s outputs to the bag (the event topics' after the others, module
+    def _emit(self, k: int, outs: list[Out], inbox: list[list[Any]]) -> bool:
+        """Write node ``k``'s outputs to the bag (the event topics' after the others, module
         docstring) and into the consumers' inboxes; whether any consumer got one."""
-        plan, write = self._plan, self._write
+        plan, write = self._plans[k], self._write
         routed = False
         events: list[tuple[int, int, Any]] = []
         for port, ns, value in outs:
-            entry = plan.get((node, port))
+            entry = plan.get(port)
             if entry is None:  # an optional output this run does not publish
                 continue
             tid, event, targets = entry
@@ -178,33 +176,33 @@ class DirectGraph:
                 if event:
                     events.append((tid, ns, value))
                 else:
-                    write(tid, ns, value)
+                    write((tid, ns, value))
             for k, in_port in targets:
                 inbox[k].append((in_port, ns, value))
                 routed = True
-        for tid, ns, value in events:
-            write(tid, ns, value)
+        for message in events:
+            write(message)
         return routed
 
     def _deliver(self, inbox: list[list[Any]]) -> None:
         """Rounds of delivery (module docstring) until nothing is published."""
-        order, blocks = self.order, self.blocks
-        n = len(order)
+        blocks, emit = self._blocks, self._emit
+        n = len(blocks)
         more = True
         while more:
             more = False
             nxt: list[list[Any]] = [[] for _ in range(n)]
-            for k in range(n):
-                if not inbox[k]:
+            for k, messages in enumerate(inbox):
+                if not messages:
                     continue
-                node = order[k]
-                blk = blocks[node]
+                blk = blocks[k]
                 on_input = blk.on_input
-                for port, ns, value in inbox[k]:
+                for port, ns, value in messages:
                     outs = on_input(port, ns, value)
-                    if outs and self._emit(node, outs, nxt):
+                    if outs and emit(k, outs, nxt):
                         more = True
                 if blk.notes:
+                    node = self.order[k]
                     self.notes.extend((node, lvl, txt) for lvl, txt in blk.notes)
                     blk.notes.clear()
             inbox = nxt
@@ -212,14 +210,17 @@ class DirectGraph:
     def start(self) -> None:
         """The t = 0 exchange: the time master's initial outputs, everyone's first answer."""
         first: list[list[Any]] = [[] for _ in self.order]
-        self._emit(self._master, self.master.start(), first)
+        self._emit(self._master_index, self.master.start(), first)
         self._deliver(first)
 
     def step(self) -> Any:
         """One exchange period; returns the time master's outputs (``PlantOutputs``)."""
         first: list[list[Any]] = [[] for _ in self.order]
-        self._emit(self._master, self.master.advance(), first)
+        self._emit(self._master_index, self.master.advance(), first)
         self._deliver(first)
+        batch = self._batch
+        if batch is not None and batch.full:
+            batch.flush()
         return self.master.last
 
 
