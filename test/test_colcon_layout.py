@@ -35,6 +35,11 @@ def _entities(watcher, kind, node_name):
     return {name for name, _ in get(node_name, '/')}
 
 
+# The numba kernels (the Makefile's KERNELS), as modules.
+KERNELS = re.search(r'^KERNELS := ((?:.*\\\n)*.*)$', (REPO / 'Makefile').read_text(),
+                    re.M).group(1).replace('\\\n', ' ').replace('/', '.').split()
+
+
 # Executable -> node it creates (None: a CLI without a node), from the graph description.
 EXPECTED = {n.executable: n.name for n in CELL.nodes}
 EXPECTED.update({t.executable: t.node for t in CELL.tools})
@@ -72,6 +77,20 @@ def colcon_install(tmp_path_factory):
     site = prefix / 'lib' / f'python{sys.version_info.major}.{sys.version_info.minor}' / \
         'site-packages'
     env['PYTHONPATH'] = os.pathsep.join([str(site), env.get('PYTHONPATH', '')])
+    # The install's numba kernels compiled once, side by side (numba's cache is keyed on the
+    # source file's path, so the install's copies are compiled once, as README says to do
+    # after `colcon build`); a node's start then loads them.
+    where = subprocess.run([sys.executable, '-c', 'import importlib; print(*(importlib.'
+                            f'import_module(k).__file__ for k in {KERNELS!r}))'], env=env,
+                           cwd='/', capture_output=True, text=True, timeout=60)
+    assert where.stdout.split() == [str(site / (k.replace('.', '/') + '.py')) for k in KERNELS], \
+        where.stdout + where.stderr
+    warm = [subprocess.Popen([sys.executable, '-m', kernel], env=env, cwd='/',
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+            for kernel in KERNELS]
+    for kernel, proc in zip(KERNELS, warm):
+        out, _ = proc.communicate(timeout=300)
+        assert proc.returncode == 0, f'{kernel}: {out}'
     return prefix, env
 
 

@@ -44,7 +44,7 @@ def test_the_fifth_node_gives_bit_identical_direct_and_lockstep_runs(tmp_path):
 def _lateral_rms(name, overrides, out):
     # 13 s: the plunge, the dwell and 5 s of the weld (at 500 mm/min, 42 mm of it).
     r = run_scenario(name, mode='direct', duration=13.0, overrides=overrides, out=out,
-                     report=True, progress=False)
+                     report=True, plot=False, progress=False)
     assert r.summary['status'] == 'ok', r.summary['reasons']
     return r.summary['lateral_deviation_rms'], r.summary['force_error_rms_filtered']
 

@@ -124,12 +124,12 @@ def test_a_loaded_machine_gives_a_stable_live_run_or_says_it_failed(tmp_path):
     # 8 s: the plunge and force control switched on (the unstable runs seen under load went
     # unstable at 6.5 s).
     direct = run_scenario('short_weld', mode='direct', duration=8.0, out=tmp_path / 'direct',
-                          progress=False)
+                          report=False, progress=False)
 
     burners = [_burn(40.0), _burn(40.0)]
     try:
         live = run_scenario('short_weld', mode='live', duration=8.0, out=tmp_path / 'live',
-                            progress=False)
+                            report=False, progress=False)
     finally:
         for b in burners:
             b.kill()

@@ -257,7 +257,7 @@ def test_a_run_with_a_non_ok_status_or_a_missing_metric_is_out_of_spec(tmp_path)
 
 def test_metric_names_cover_every_key_of_a_real_summary(tmp_path):
     result = run_scenario('short_weld', mode='direct', duration=0.5, out=tmp_path / 'run',
-                          progress=False)
+                          plot=False, progress=False)
     known = set(sweep.known_metrics())
     assert set(result.summary) <= known, set(result.summary) - known
     from launch_scripts.app.run import RUN_KEYS
@@ -272,7 +272,7 @@ def test_weld_loads_of_a_real_run_follow_the_process_model(tmp_path):
     # Two independent computations: the loads measured from the recorded wrench, and the
     # process model's own ratios (traverse = r_tr F_axial, torque = 2/3 mu R_shoulder F_axial).
     result = run_scenario('short_weld', mode='direct', duration=10.0, out=tmp_path / 'run',
-                          progress=False, topics=sweep._record_topics('summary'))
+                          plot=False, progress=False, topics=sweep._record_topics('summary'))
     s = result.summary
     proc = resolve('short_weld').params['fsw_process']
     axial = s['weld_axial_force']

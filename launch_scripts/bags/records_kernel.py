@@ -59,11 +59,11 @@ def message_records(cids: NDArray[np.uint16], stamps: NDArray[np.int64],
 
 def warm() -> float:
     """Compile (or load from the cache) :func:`message_records` with the argument types the
-    writer passes; seconds taken."""
+    writer passes (the payloads read-only: ``np.frombuffer`` of bytes); seconds taken."""
     t0 = time.perf_counter()
     i64 = np.zeros(1, dtype=np.int64)
-    message_records(np.zeros(0, dtype=np.uint16), i64[:0], np.zeros(0, dtype=np.uint8), i64[:0],
-                    i64[:0], i64, np.zeros(0, dtype=np.uint8))
+    message_records(np.zeros(0, dtype=np.uint16), i64[:0], np.frombuffer(b'', dtype=np.uint8),
+                    i64[:0], i64[:0], i64, np.zeros(0, dtype=np.uint8))
     return time.perf_counter() - t0
 
 
