@@ -36,6 +36,7 @@ from launch_scripts.common.block import Block, finite, Held, Out, within
 
 
 _ZERO3 = np.zeros(3)
+_ZERO3.setflags(write=False)   # published every cycle without an offset: never written
 _GRID_NS = 1000   # sim time advances in whole microseconds (any exchange period is)
 _Q_SLACK = 0.5   # [rad] a motor angle this far beyond its joint limit is not a real reading
 
