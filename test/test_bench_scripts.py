@@ -51,7 +51,7 @@ def test_bench_blocks_times_every_block_the_bag_and_the_routing():
     parts = out['parts_us']
     nodes = {'robot_plant', 'trajectory_generator', 'fsw_process', 'force_controller'}
     assert {f'block {n}' for n in nodes} | {'block robot_plant advance', 'bag encode',
-                                            'bag write'} == set(parts)
+                                            'bag assemble', 'bag write'} == set(parts)
     assert all(v > 0.0 for v in parts.values())
     assert out['exchanges'] == 50
     assert 0.0 < out['routing_us'] < out['total_us']
