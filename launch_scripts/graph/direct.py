@@ -40,38 +40,42 @@ from launch_scripts.graph.progress import Progress
 from launch_scripts.graph.scenario import Scenario
 
 
-def _no_write(message: tuple[int, int, Any]) -> None:
+def _no_write(tid: int, ns: int, value: Any) -> None:
     """The writer of a run without a bag (never called: nothing is recorded)."""
 
 
 class _Batch:
-    """Messages gathered for :meth:`BagWriter.write_gathered`, kept as values (``rows`` of
-    ``(topic index, stamp, value)``) and encoded at each flush, topic by topic in one call each
-    (:meth:`Codec.encode_many`: the same bytes as one ``encode`` per message), placed by the
-    writer's record assembly. The bag is the same file as with one :meth:`BagWriter.write` per
-    message (its chunks are closed by size and message time only), written in one call per
-    ``size`` messages or so instead (:meth:`DirectGraph.step` flushes when ``full``). A value
-    is encoded up to an exchange after ``size`` messages after it was published: the blocks
-    publish values they never change afterwards (a direct run and a lockstep run, which
-    encodes at once, give the same bag: ``test_graph.py``)."""
+    """Messages gathered for :meth:`BagWriter.write_gathered`, kept as values and encoded at
+    each flush, topic by topic in one call each (:meth:`Codec.encode_many`: the same bytes as
+    one ``encode`` per message), placed by the writer's record assembly. The bag is the same
+    file as with one :meth:`BagWriter.write` per message (its chunks are closed by size and
+    message time only), written in one call per ``size`` messages instead. A value is encoded
+    up to ``size`` messages after it was published: the blocks publish values they never
+    change afterwards (a direct run and a lockstep run, which encodes at once, give the same
+    bag: ``test_graph.py``)."""
 
     def __init__(self, writer: BagWriter, topics: Sequence[str], codecs: Sequence[Codec],
                  size: int = 4096) -> None:
         self.writer, self.size = writer, size
         self.names, self.codecs = list(topics), list(codecs)
-        self.rows: list[tuple[int, int, Any]] = []
+        self.tids: list[int] = []
+        self.stamps: list[int] = []
+        self.values: list[Any] = []
 
-    @property
-    def full(self) -> bool:
-        return len(self.rows) >= self.size
+    def write(self, tid: int, ns: int, value: Any) -> None:
+        self.tids.append(tid)
+        self.stamps.append(ns)
+        self.values.append(value)
+        if len(self.values) >= self.size:
+            self.flush()
 
     def flush(self) -> None:
-        n = len(self.rows)
+        n = len(self.values)
         if not n:
             return
-        tid_list, stamp_list, values = zip(*self.rows)
-        tids = np.array(tid_list, dtype=np.intp)
-        stamps = np.array(stamp_list, dtype=np.int64)
+        tids = np.array(self.tids, dtype=np.intp)
+        stamps = np.array(self.stamps, dtype=np.int64)
+        values = self.values
         order = np.argsort(tids, kind='stable')
         lo = np.empty(n, dtype=np.int64)
         hi = np.empty(n, dtype=np.int64)
@@ -84,7 +88,7 @@ class _Batch:
             bufs.append(buf)
             base += len(buf)
         self.writer.write_gathered(self.names, tids, stamps, b''.join(bufs), lo, hi)
-        self.rows.clear()   # the same list: DirectGraph appends to it through its method
+        self.tids, self.stamps, self.values = [], [], []
 
 
 class DirectGraph:
@@ -139,7 +143,7 @@ class DirectGraph:
             writer, written, [codec(catalogue[t]) for t in written])
         if writer is not None:
             records_kernel()   # numba's import and cache now, not at the first flush
-        self._write = self._batch.rows.append if self._batch is not None else _no_write
+        self._write = self._batch.write if self._batch is not None else _no_write
         self.notes: list[tuple[str, str, str]] = []   # (node, level, text)
 
     def flush(self) -> None:
@@ -176,12 +180,12 @@ class DirectGraph:
                 if event:
                     events.append((tid, ns, value))
                 else:
-                    write((tid, ns, value))
+                    write(tid, ns, value)
             for k, in_port in targets:
                 inbox[k].append((in_port, ns, value))
                 routed = True
-        for message in events:
-            write(message)
+        for tid, ns, value in events:
+            write(tid, ns, value)
         return routed
 
     def _deliver(self, inbox: list[list[Any]]) -> None:
@@ -218,9 +222,6 @@ class DirectGraph:
         first: list[list[Any]] = [[] for _ in self.order]
         self._emit(self._master_index, self.master.advance(), first)
         self._deliver(first)
-        batch = self._batch
-        if batch is not None and batch.full:
-            batch.flush()
         return self.master.last
 
 
