@@ -104,10 +104,11 @@ def test_a_second_graph_in_the_domain_is_refused_naming_the_domain(tmp_path):
     from rosgraph_msgs.msg import Clock
     node.create_publisher(Clock, '/clock', qos.CLOCK)
     try:
-        # 8 s of sim time (~2 s of wall time in lockstep): a discovery that misses the start
-        # (DDS re-announces a participant every few seconds) is caught by the end of the run.
-        out = _cli('run', 'short_weld', '--duration', '8', '--out', str(tmp_path / 'run'), '-q',
-                   '--no-report')
+        # 25 s of sim time (4-6 s of wall time in lockstep, longer than Fast DDS's 3 s
+        # participant announcement period): a discovery that misses the start is caught by the
+        # end of the run (8 s, ~1.3-2.5 s of wall time once lockstep got faster, missed it once).
+        out = _cli('run', 'short_weld', '--duration', '25', '--out', str(tmp_path / 'run'),
+                   '-q', '--no-report')
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
