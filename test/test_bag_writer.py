@@ -186,6 +186,21 @@ def test_poll_closes_the_open_chunk_once_its_wall_time_bound_has_passed(tmp_path
     assert [ts for _, _, ts, _ in read_raw(tmp_path / 'bag')] == [1, 2]
 
 
+def _batches(messages, rng, sizes):
+    """Consecutive slices of ``messages`` of sizes drawn from ``sizes`` (lazily: the caller may
+    draw from ``rng`` between two slices)."""
+    i = 0
+    while i < len(messages):
+        j = min(len(messages), i + rng.choice(sizes))
+        yield messages[i:j]
+        i = j
+
+
+def _same_files(a, b):
+    for name in ('bag.mcap', 'metadata.yaml'):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
 @pytest.mark.parametrize('ordered', [False, True])
 def test_write_records_gives_the_file_of_the_same_write_calls(tmp_path, ordered):
     messages = _messages(5000, seed=7)
@@ -195,20 +210,13 @@ def test_write_records_gives_the_file_of_the_same_write_calls(tmp_path, ordered)
     _write(tmp_path / 'a' / 'bag', messages, chunking=policy)
     (tmp_path / 'b').mkdir()
     w = BagWriter(tmp_path / 'b' / 'bag', TOPICS, chunking=policy)
-    rng = random.Random(2)
-    i = 0
-    while i < len(messages):
-        j = min(len(messages), i + rng.choice([1, 2, 17, 300, 1500]))
-        batch = messages[i:j]
+    for batch in _batches(messages, random.Random(2), [1, 2, 17, 300, 1500]):
         offsets = np.cumsum([0] + [len(r) for _, _, r in batch])
         w.write_records([t for t, _, _ in batch], np.array([s for _, s, _ in batch]),
                         b''.join(r for _, _, r in batch), offsets)
-        i = j
     w.close()
     assert w.chunk_count > 50
-    for name in ('bag.mcap', 'metadata.yaml'):
-        assert (tmp_path / 'a' / 'bag' / name).read_bytes() == \
-            (tmp_path / 'b' / 'bag' / name).read_bytes(), name
+    _same_files(tmp_path / 'a' / 'bag', tmp_path / 'b' / 'bag')
 
 
 def test_write_gathered_gives_the_file_of_the_same_write_calls(tmp_path):
@@ -221,10 +229,7 @@ def test_write_gathered_gives_the_file_of_the_same_write_calls(tmp_path):
     (tmp_path / 'b').mkdir()
     w = BagWriter(tmp_path / 'b' / 'bag', TOPICS, chunking=policy)
     rng = random.Random(5)
-    i = 0
-    while i < len(messages):
-        j = min(len(messages), i + rng.choice([1, 3, 400, 1200]))
-        batch = messages[i:j]
+    for batch in _batches(messages, rng, [1, 3, 400, 1200]):
         place = list(range(len(batch)))
         rng.shuffle(place)
         lo = np.zeros(len(batch), dtype=np.int64)
@@ -239,12 +244,9 @@ def test_write_gathered_gives_the_file_of_the_same_write_calls(tmp_path):
         names = sorted({t for t, _, _ in batch})
         which = np.array([names.index(t) for t, _, _ in batch])
         w.write_gathered(names, which, np.array([s for _, s, _ in batch]), bytes(buf), lo, hi)
-        i = j
     w.close()
     assert w.chunk_count > 40
-    for name in ('bag.mcap', 'metadata.yaml'):
-        assert (tmp_path / 'a' / 'bag' / name).read_bytes() == \
-            (tmp_path / 'b' / 'bag' / name).read_bytes(), name
+    _same_files(tmp_path / 'a' / 'bag', tmp_path / 'b' / 'bag')
 
 
 def test_records_kernel_gives_the_same_bytes_with_and_without_numba_jit():
@@ -318,9 +320,7 @@ def test_interleaved_batches_give_the_file_of_per_message_encoding(tmp_path):
             b.write('/fsw/phase', int(stamps[1000]), cdr.string('weld'))
     b.close()
     assert a.chunk_count > 100 and b.counts == a.counts
-    for name in ('bag.mcap', 'metadata.yaml'):
-        assert (tmp_path / 'a' / 'bag' / name).read_bytes() == \
-            (tmp_path / 'b' / 'bag' / name).read_bytes(), name
+    _same_files(tmp_path / 'a' / 'bag', tmp_path / 'b' / 'bag')
 
 
 def test_bad_chunking_and_bad_batches_are_refused_naming_the_argument(tmp_path):
