@@ -5,9 +5,37 @@ and a run that fails for any other reason is never repeated."""
 
 from __future__ import annotations
 
-from typing import Callable, Sequence, TypeVar
+from dataclasses import dataclass
+import json
+from pathlib import Path
+import subprocess
+import sys
+from typing import Any, Callable, Sequence, TypeVar
 
 T = TypeVar('T')
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass
+class CliRun:
+    """A ``fsw-cell run`` in a process of its own: exit status, summary, bag, stderr."""
+
+    returncode: int
+    summary: dict[str, Any]
+    bag: Path
+    stderr: str
+
+
+def cli_run(scenario: str, out: Path, *args: str, timeout: float = 600.0) -> CliRun:
+    """``fsw-cell run SCENARIO --out OUT -q ARGS`` as a user types it (a fresh, single-threaded
+    process: a live run forks its node processes from it, ``launch_scripts.runners.forked``)."""
+    proc = subprocess.run([sys.executable, '-m', 'launch_scripts.app.cli', 'run', scenario,
+                           '--out', str(out), '-q', *args], capture_output=True, text=True,
+                          timeout=timeout, cwd=ROOT)
+    path = out / 'summary.json'
+    assert path.exists(), f'no summary (exit {proc.returncode}): {proc.stderr[-2000:]}'
+    return CliRun(proc.returncode, json.loads(path.read_text()), out / 'bag', proc.stderr)
+
 
 #: The verdict's reasons that say a live run did not hold real time
 #: (``launch_scripts.app.verdict``: the share of late steps, and of late time).

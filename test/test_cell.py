@@ -252,9 +252,12 @@ def test_topics_table_covers_design_topics():
 
 
 @pytest.mark.live
-def test_live_run_one_process_per_node_records_everything_published(tmp_path):
+def test_live_run_one_process_per_node_records_everything_published(tmp_path, monkeypatch):
+    # Each executable exec'ed, as ros2 run starts it (the forked start: test_live_vs_lockstep).
+    monkeypatch.setenv('FSW_CELL_LIVE_START', 'exec')
     r = run_scenario('short_weld', mode='live', duration=2.0, out=tmp_path / 'live',
                      report=False, progress=False)
+    assert r.summary['node_start'] == 'exec (FSW_CELL_LIVE_START=exec)'
     assert r.sim_time >= 2.0
     assert r.published and _nonzero(r.published) == _nonzero(r.recorded), r.summary[
         'messages_lost']

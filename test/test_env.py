@@ -23,6 +23,21 @@ def test_venv_start_pins_the_same_blas_kernels_as_apply_defaults():
     assert out.stdout.strip() == (blas_coretype() or 'unset')
 
 
+def test_venv_start_runs_openblas_on_one_thread_as_apply_defaults_does(monkeypatch):
+    # Without it numpy's and scipy's OpenBLAS each start a pool thread, and the live runner
+    # execs its node processes instead of forking them (runners.forked.fork_allowed).
+    env = {k: v for k, v in os.environ.items() if k != 'OPENBLAS_NUM_THREADS'}
+    code = ('import os, numpy, scipy.linalg; print(os.environ.get("OPENBLAS_NUM_THREADS"), '
+            'len(os.listdir("/proc/self/task")))')
+    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split() == ['1', '1']
+    monkeypatch.delenv('OPENBLAS_NUM_THREADS', raising=False)
+    from launch_scripts.ros.env import apply_defaults
+    apply_defaults()
+    assert os.environ['OPENBLAS_NUM_THREADS'] == '1'
+
+
 def _profile_env(**extra):
     env = {k: v for k, v in os.environ.items()
            if k not in PROFILE_VARIABLES and k != NETWORK_SWITCH}

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 
-from live_helpers import on_time
+from live_helpers import cli_run, on_time
 import numpy as np
 import pytest
 
@@ -57,10 +57,12 @@ def _active(bag):
 def test_a_live_run_closes_the_force_loop_as_the_lockstep_run_does(tmp_path, scenario):
     ref = run_scenario(scenario, mode='lockstep', out=tmp_path / 'lockstep', progress=False,
                        plot=False)
-    live = on_time(lambda i: run_scenario(scenario, mode='live', out=tmp_path / f'live{i}',
-                                          progress=False, plot=False),
+    # The live run as a user starts it: its own process, the nodes forked from it.
+    live = on_time(lambda i: cli_run(scenario, tmp_path / f'live{i}', '--mode', 'live'),
                    lambda r: r.summary['reasons'], faults=True, attempts=3)
     a, b = ref.summary, live.summary
+    assert b['node_start'] == 'fork'
+    assert live.returncode == (0 if b['status'] == 'ok' else 1)
     print(f'\n{scenario}: lockstep {a["status"]}, filtered force error '
           f'{a["force_error_rms_filtered"]:.2f} N; live {b["status"]} '
           f'{b["force_error_rms_filtered"]:.2f} N, late steps {b.get("late_plant_steps")}, '

@@ -127,7 +127,8 @@ def _prepare_out(sc: Scenario, out: str | Path | None) -> Path:
 RUN_KEYS = ('scenario', 'mode', 'sim_time', 'wall_time', 'interrupted', 'messages_published',
             'messages_recorded', 'messages_lost', 'node_stats', 'loop_real_time_factor',
             'late_plant_steps', 'late_plant_step_share', 'paced_real_time_factor', 'foxglove',
-            'replaced', 'startup_wall_time', 'force_error_rms_filtered', 'status', 'reasons')
+            'replaced', 'startup_wall_time', 'node_start', 'force_error_rms_filtered', 'status',
+            'reasons')
 
 
 def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = None,
@@ -142,10 +143,34 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
     the summary; ``plot``: and its ``report.png``). ``view``
     (``launch_scripts.bags.live_view.ViewRequest``): serve the recorded topics to Foxglove as
     they are recorded (summary ``foxglove``)."""
-    from launch_scripts.app.verdict import verdict
-    sc = resolve(name, overrides, duration, params_files)
     if mode not in ('direct', 'lockstep', 'live'):
         raise ValueError(f"mode {mode!r} is not 'direct', 'lockstep' or 'live'")
+    look = None
+    if mode == 'live':
+        # The second of discovery a live run looks for another graph, beside the scenario's
+        # resolution and the blocks' warm-up instead of after them (runners.forked).
+        from launch_scripts.graph.description import CELL
+        from launch_scripts.runners.foreign import FOREIGN_LOOK
+        from launch_scripts.runners.forked import start_look
+        look = start_look(FOREIGN_LOOK, [t.name for t in CELL.topics])
+    try:
+        return _run_scenario(name, mode=mode, duration=duration, overrides=overrides, out=out,
+                             report=report, progress=progress,
+                             real_time_factor=real_time_factor, topics=topics, plot=plot,
+                             view=view, replace=replace, replace_wait=replace_wait,
+                             params_files=params_files, look=look)
+    finally:
+        if look is not None:
+            look.close()
+
+
+def _run_scenario(name: str, *, mode: str, duration: float | None, overrides: Sequence[str],
+                  out: str | Path | None, report: bool, progress: bool,
+                  real_time_factor: float, topics: Sequence[str] | None, plot: bool,
+                  view: Any, replace: Sequence[str], replace_wait: float,
+                  params_files: Sequence[str | Path], look: Any) -> RunResult:
+    from launch_scripts.app.verdict import verdict
+    sc = resolve(name, overrides, duration, params_files)
     replaced = parse_replace(replace, sc, mode)
     folder = _prepare_out(sc, out)
     tap = None
@@ -166,7 +191,7 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
             from launch_scripts.runners.live import run_live
             o = run_live(sc, folder, progress=progress, real_time_factor=real_time_factor,
                          recorder_params=[f'foxglove:={view.param()}'] if view else [],
-                         replace=tuple(replaced), replace_wait=replace_wait)
+                         replace=tuple(replaced), replace_wait=replace_wait, look=look)
     except OSError as exc:
         if exc.errno not in DISK_ERRORS:
             raise
@@ -192,6 +217,8 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
         summary['replaced'] = o.replaced
     if o.startup_wall_time:
         summary['startup_wall_time'] = o.startup_wall_time
+    if o.node_start:
+        summary['node_start'] = o.node_start
     if o.loop_wall_time > 0 and sim > 0:
         # The exchanges alone (the nodes' start-up, the controller design, the bag's close
         # excluded): what the speed targets of the direct and lockstep modes are measured on.

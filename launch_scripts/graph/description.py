@@ -354,6 +354,19 @@ class Graph:
         """``(node, input)`` of every subscription of ``topic``, in node order."""
         return [(n.name, i) for n in self.nodes for i in n.inputs if i.topic == topic]
 
+    def required_outputs(self, name: str) -> list[str]:
+        """The topics the rest of the graph consumes from node ``name``: what a replacement
+        must publish (its outputs only the recorder reads are optional)."""
+        return [o.topic for o in self.node(name).outputs
+                if any(node != name for node, _ in self.consumers(o.topic))]
+
+    def writers(self, topic: str, replaced: Iterable[str] = ()) -> int:
+        """Publishers ``topic`` has in a run: one per producer, a ``replaced`` one only where
+        the topic is among what its replacement must publish."""
+        gone = set(replaced)
+        return sum(p not in gone or topic in self.required_outputs(p)
+                   for p in self.producers(topic))
+
     def executables(self) -> dict[str, str]:
         """Executable -> console-script target, nodes and tools."""
         out = {n.executable: n.entry for n in self.nodes}

@@ -410,11 +410,12 @@ class TimeMasterNode(BlockNode):
                 return
             # A topic with several readers passes at its first match: give the others a moment
             # (endpoint discovery reaches every participant at about the same time). Behind
-            # the start gate the runner has seen every subscription of the graph already.
+            # the start gate the runner has seen every node's publishers match all their
+            # readers already, and the matches counted here are all this node's outputs need.
             now = time.monotonic()
             if self._matched_at is None:
                 self._matched_at = now
-            if now - self._matched_at < (0.1 if getattr(npar, 'start_gate', False) else 1.0):
+            if not getattr(npar, 'start_gate', False) and now - self._matched_at < 1.0:
                 return
             self._started = True
             self.publish_initial()

@@ -13,6 +13,12 @@ across such machines. It must be set before numpy loads OpenBLAS: the venv's
 :func:`apply_defaults` does it for child processes. Set ``OPENBLAS_CORETYPE`` yourself to choose
 otherwise.
 
+OpenBLAS runs one thread per process (``OPENBLAS_NUM_THREADS=1``, unless set): the cell's
+matrices are 6 x 6 to a few dozen rows, below OpenBLAS's own threading threshold, so its pool
+only idles, and a process with no thread but its own may fork its live node processes
+(``launch_scripts.runners.forked``). The ``.pth`` file sets it at interpreter start, before
+numpy loads OpenBLAS, and :func:`apply_defaults` for child processes.
+
 The venv's ``fsw_cell_env.pth`` also points numba's on-disk cache at ``<venv>/var/cache/numba``
 (``NUMBA_CACHE_DIR``, unless set): reinstalling the package replaces its directory, and with
 it a cache kept next to the sources, so the compiled plant kernels would be compiled again
@@ -105,8 +111,8 @@ def restrict_transports() -> str | None:
 
 def apply_defaults() -> None:
     """Set ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, restrict the DDS transports to this
-    host (:func:`restrict_transports`), extend ``AMENT_PREFIX_PATH`` and pin the OpenBLAS
-    kernels (:func:`blas_coretype`; see the module docstring).
+    host (:func:`restrict_transports`), extend ``AMENT_PREFIX_PATH``, pin the OpenBLAS
+    kernels (:func:`blas_coretype`) and its threads to one (see the module docstring).
 
     Must run before ``rclpy.init`` (the RMW reads the discovery range and Fast DDS its profiles
     file when a context starts).
@@ -117,6 +123,7 @@ def apply_defaults() -> None:
         When the transport profile is not installed.
     """
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     restrict_transports()
     core = blas_coretype()
     if core is not None:

@@ -18,7 +18,10 @@ from launch_scripts.bags.catalogue import topics_of
 from launch_scripts.graph.scenario import Scenario
 from launch_scripts.ros.env import PARENT_ENV, StopFlag
 from launch_scripts.ros.leftovers import clean_leftovers, counts_dir, DomainLock
-from launch_scripts.runners.lockstep import FOREIGN_LOOK, ForeignGraphError, refuse_foreign_graph
+from launch_scripts.runners.foreign import FOREIGN_LOOK, ForeignGraphError, refuse_foreign_graph, \
+    Seen
+from launch_scripts.runners.forked import fork_allowed, fork_main, ForkedProcess, freeze_heap, \
+    Look, preload_interfaces, start_look, warm_blocks
 from launch_scripts.runners.outcome import RunOutcome
 from launch_scripts.runners.progress import Progress
 
@@ -48,7 +51,8 @@ def _last_line(log: Path) -> str:
 
 def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
              real_time_factor: float = 1.0, recorder_params: Sequence[str] = (),
-             replace: Sequence[str] = (), replace_wait: float = 60.0) -> RunOutcome:
+             replace: Sequence[str] = (), replace_wait: float = 60.0,
+             look: Look | None = None) -> RunOutcome:
     """One process per node, paced to wall clock (see module docstring). Every node process dies
     with this one (``PR_SET_PDEATHSIG``); a node that exits during the run ends it (its last log
     line in :attr:`RunOutcome.died`). ``recorder_params`` (``name:=value``) go to the recorder
@@ -57,24 +61,33 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     run in the domain is refused, whichever of the two is still starting) and removes what
     killed runs left behind. ``replace``: nodes of the graph not started; the run waits up to
     ``replace_wait`` seconds for nodes of the domain (any process) that publish what the rest
-    of the graph consumes from them, and fails naming the topics nobody publishes."""
+    of the graph consumes from them, and fails naming the topics nobody publishes.
+
+    The node processes are forked from this one once it has built every block (their modules
+    and compiled kernels loaded once instead of in each process), when it may fork
+    (:mod:`launch_scripts.runners.forked`); otherwise each executable is exec'ed. ``look``: the
+    look for another graph in the domain, started earlier by the caller (:func:`start_look`
+    with :data:`~launch_scripts.runners.foreign.FOREIGN_LOOK`); started here when not given.
+    """
     clean_leftovers()
     with DomainLock(f'{sc.name}, live'):
-        return _run_live(sc, folder, progress=progress, real_time_factor=real_time_factor,
-                         recorder_params=recorder_params, replace=set(replace),
-                         replace_wait=replace_wait)
+        look = look or start_look(FOREIGN_LOOK, _look_topics(sc))
+        try:
+            return _run_live(sc, folder, progress=progress, real_time_factor=real_time_factor,
+                             recorder_params=recorder_params, replace=set(replace),
+                             replace_wait=replace_wait, look=look)
+        finally:
+            look.close()
+
+
+def _look_topics(sc: Scenario) -> list[str]:
+    """The topics a look must count publishers of: the time master's outputs."""
+    return [o.topic for o in sc.graph.time_master.outputs]
 
 
 def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: float,
-              recorder_params: Sequence[str], replace: set[str], replace_wait: float
-              ) -> RunOutcome:
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-    from rosgraph_msgs.msg import Clock
-
-    from launch_scripts.ros import qos
-
+              recorder_params: Sequence[str], replace: set[str], replace_wait: float,
+              look: Look) -> RunOutcome:
     graph = sc.graph
     master = graph.time_master
     others = [n for n in graph.nodes if not n.time_master and n.name not in replace]
@@ -85,7 +98,7 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
     env = dict(os.environ, FSW_CELL_COUNTS_DIR=str(counts),
                **{PARENT_ENV: str(os.getpid())})
     params_file = folder / 'parameters.yaml'
-    procs: dict[str, subprocess.Popen[bytes]] = {}
+    procs: dict[str, subprocess.Popen[bytes] | ForkedProcess] = {}
     logs = folder / 'logs'
     logs.mkdir(exist_ok=True)
 
@@ -100,53 +113,53 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
             optional = [o.topic for o in spec.outputs if o.optional] or ['']
             readers = [f'{o.topic}={_readers(graph, o.topic, replace, clock_topic)}'
                        for o in spec.outputs] + [
-                f'{i.topic}={sum(n not in replace for n in graph.producers(i.topic))}'
-                for i in spec.inputs]
+                f'{i.topic}={graph.writers(i.topic, replace)}' for i in spec.inputs]
             cmd += ['-p', f'output.optional:={json.dumps(optional)}',
                     '-p', f'output.readers:={json.dumps(readers)}']
+        if forking and Path(cmd[0]).parent == Path(sys.executable).parent and exe in targets:
+            procs[name] = fork_main(targets[exe], cmd, env, logs / f'{name}.log')
+            return
         with open(logs / f'{name}.log', 'wb') as log:
             procs[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
 
-    ctx = Context()
-    rclpy.init(context=ctx)
-    watcher = rclpy.create_node('fsw_cell_run', context=ctx)
-    sim = [0.0]
     clock_topic = next(o.topic for o in master.outputs if o.port == 'clock')
-
-    first_clock: list[float] = []
-
-    def on_clock(m: Any) -> None:
-        sim[0] = m.clock.sec + 1e-9 * m.clock.nanosec
-        if not first_clock:
-            first_clock.append(process_age())
-    watcher.create_subscription(Clock, clock_topic, on_clock, qos.CLOCK)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(watcher)
+    # Fork the node processes from this one once every block was built here (module docstring
+    # of launch_scripts.runners.forked), or exec them.
+    why_not = fork_allowed()
+    targets: dict[str, str] = {}
+    if why_not is None:
+        from launch_scripts.graph.description import CELL
+        targets = CELL.executables()
+        warm_blocks([_builder(spec, sc.params.get(spec.name, {})) for spec in others]
+                    + [_records_kernel], master=_builder(master, sc.params.get(master.name, {})))
+        preload_interfaces(t.msgtype for t in CELL.topics)
+        freeze_heap()
+        why_not = fork_allowed()   # a block that left a thread behind
+    # Another graph in this domain would mix its messages into this run (the look ran beside
+    # this process's start-up).
+    seen = look.result()
+    clash = sorted(set(seen['nodes']) & set(ours))
+    if clash:
+        domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
+        raise ForeignGraphError(
+            f'another ROS graph is running in ROS_DOMAIN_ID={domain} (nodes {clash}); stop '
+            f'it or run this one in another domain (e.g. ROS_DOMAIN_ID='
+            f'{1 + int(domain) % 100} fsw-cell run ...)')
+    refuse_foreign_graph(Seen(seen['publishers']), {o.topic: 0 for o in master.outputs})
+    forking = why_not is None
+    node_start = 'fork' if forking else f'exec ({why_not})'
     interrupted = False
     died: list[str] = []
+    watcher = ctx = None
     try:
-        # Another graph in this domain would mix its messages into this run: look first.
-        seen_until = time.monotonic() + FOREIGN_LOOK
-        while time.monotonic() < seen_until:
-            ex.spin_once(timeout_sec=0.05)
-        clash = sorted(set(watcher.get_node_names()) & set(ours))
-        if clash:
-            domain = os.environ.get('ROS_DOMAIN_ID', '0') or '0'
-            raise ForeignGraphError(
-                f'another ROS graph is running in ROS_DOMAIN_ID={domain} (nodes {clash}); stop '
-                f'it or run this one in another domain (e.g. ROS_DOMAIN_ID='
-                f'{1 + int(domain) % 100} fsw-cell run ...)')
-        refuse_foreign_graph(watcher, {o.topic: 0 for o in master.outputs})
-        # Every process at once, the plant behind its start gate: their start-up (imports,
-        # the compiled models) overlaps. The plant publishes t = 0 once the gate is opened and
-        # its outputs have the matches the graph needs.
+        # Every process at once, the plant behind its start gate: it publishes t = 0 once the
+        # gate is opened and its outputs have the matches the graph needs.
         matches = sum(_readers(graph, o.topic, replace, clock_topic) for o in master.outputs)
         start(master.name, master.executable, [
             '-p', 'lockstep:=false', '-p', f'real_time_factor:={float(real_time_factor)}',
             '-p', 'wait_for_subscribers:=1', '-p', f'wait_for_matches:={matches}',
             '-p', 'start_gate:=true', '-p', f'stop_at:={float(sc.duration)}'])
-        writers = [f'{t}={sum(n not in replace for n in graph.producers(t))}'
-                   for t in topics_of(graph)]
+        writers = [f'{t}={graph.writers(t, replace)}' for t in topics_of(graph)]
         start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}', '-p',
                                                f'topics:={json.dumps(list(topics_of(graph)))}',
                                                '-p', f'writers:={json.dumps(writers)}']
@@ -156,29 +169,36 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
             rsi = any(g.prefix == 'rsi.' and 'live' in {f.name for f in fields(g.load())}
                       for g in spec.params)
             start(spec.name, spec.executable, ['-p', 'rsi.live:=true'] if rsi else [])
-        # Wait until every node is up and has said that each of its publishers matched all
-        # its readers in the graph, the recorder and (/clock) this watcher (the node's own
-        # count: what the publisher knows, not what discovery shows the watcher).
-        deadline = time.monotonic() + 60.0
-        want = set(ours)
-        ready = [counts / f'{name}.ready' for name in
-                 [spec.name for spec in [master] + others] + ['bag_recorder']]
-        while not (want <= set(watcher.get_node_names()) and all(p.exists() for p in ready)):
-            dead = [n for n, p in procs.items() if p.poll() is not None]
-            if dead:
-                raise RuntimeError(f'{", ".join(dead)} exited at start-up: '
-                                   f'{_last_line(logs / (dead[0] + ".log"))} (logs in {logs})')
-            if time.monotonic() > deadline:
-                late = sorted(want - set(watcher.get_node_names())) or [
-                    p.stem for p in ready if not p.exists()]
-                raise RuntimeError(f'nodes did not start or match their readers: {late}; logs '
-                                   f'in {logs}')
-            ex.spin_once(timeout_sec=0.02)
+
+        # rclpy only now: no fork follows.
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+
+        from launch_scripts.ros import qos
+        ctx = Context()
+        rclpy.init(context=ctx)
+        watcher = rclpy.create_node('fsw_cell_run', context=ctx)
+        sim = [0.0]
+        first_clock: list[float] = []
+
+        def on_clock(m: Any) -> None:
+            sim[0] = m.clock.sec + 1e-9 * m.clock.nanosec
+            if not first_clock:
+                first_clock.append(process_age())
+        watcher.create_subscription(Clock, clock_topic, on_clock, qos.CLOCK)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(watcher)
+        # The replacements first: each node and the recorder waits until it matched them too.
         missing = _wait_for_replacements(watcher, ex, graph, replace, replace_wait, replaced,
                                          progress)
         if missing:
             died.append(missing)
         else:
+            _wait_until_ready(watcher, ex, set(ours), [
+                counts / f'{name}.ready' for name in
+                [spec.name for spec in [master] + others] + ['bag_recorder']], procs, logs)
             _open_gate(watcher, ex, master.name, logs)
             bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} live')
             # Matching, the plant's 1 s grace and its first steps, at any real_time_factor.
@@ -226,8 +246,10 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
                     p.kill()
             if name == order[-2]:
                 time.sleep(0.5)  # the recorder's last messages are in flight
-        watcher.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+        if watcher is not None:
+            watcher.destroy_node()
+        if ctx is not None:
+            rclpy.try_shutdown(context=ctx)
         published, stats, errors, faults = _read_counts(counts, set(topics_of(graph)))
         shutil.rmtree(counts, ignore_errors=True)
     from launch_scripts.bags.reader import bag_info
@@ -238,7 +260,45 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
         recorded = {}
         died.append(f'the bag cannot be read: {exc}')
     return RunOutcome(published, recorded, interrupted, sim[0], stats, errors, faults, died,
-                      replaced=replaced, startup_wall_time=first_clock[0] if first_clock else 0.0)
+                      replaced=replaced, startup_wall_time=first_clock[0] if first_clock else 0.0,
+                      node_start=node_start)
+
+
+def _wait_until_ready(watcher: Any, ex: Any, want: set[str], ready: list[Path],
+                      procs: dict[str, Any], logs: Path, timeout: float = 60.0) -> None:
+    """Wait until every node of ``want`` is up and has said (its ``ready`` file) that each of
+    its publishers matched all its readers in the graph, the recorder and (/clock) the watcher,
+    and each subscription its writers (the node's own counts: what the endpoint knows, not what
+    discovery shows the watcher).
+
+    Raises
+    ------
+    RuntimeError
+        A process that exited meanwhile (its last log line), or nodes not ready in time.
+    """
+    deadline = time.monotonic() + timeout
+    while not (want <= set(watcher.get_node_names()) and all(p.exists() for p in ready)):
+        dead = [n for n, p in procs.items() if p.poll() is not None]
+        if dead:
+            raise RuntimeError(f'{", ".join(dead)} exited at start-up: '
+                               f'{_last_line(logs / (dead[0] + ".log"))} (logs in {logs})')
+        if time.monotonic() > deadline:
+            late = sorted(want - set(watcher.get_node_names())) or [
+                p.stem for p in ready if not p.exists()]
+            raise RuntimeError(f'nodes did not start or match their readers: {late}; logs '
+                               f'in {logs}')
+        ex.spin_once(timeout_sec=0.02)
+
+
+def _builder(spec: Any, values: dict[str, Any]) -> Any:
+    """What building ``spec``'s block with ``values`` is, for :func:`warm_blocks`."""
+    return lambda: spec.build_block(values)
+
+
+def _records_kernel() -> None:
+    """The recorder's record assembly (what ``bag_recorder`` loads at its first write)."""
+    from launch_scripts.bags.writer import records_kernel
+    records_kernel()
 
 
 def process_age() -> float:
@@ -257,8 +317,7 @@ def _wait_for_replacements(watcher: Any, ex: Any, graph: Any, replace: set[str],
                            found: dict[str, str], progress: bool) -> str | None:
     """Wait up to ``wait`` seconds until every topic the graph consumes from a replaced node
     has a publisher; ``found``: node -> who publishes them. Why not, or None."""
-    from launch_scripts.runners.lockstep import required_outputs
-    need = {name: required_outputs(graph, name) for name in sorted(replace)}
+    need = {name: graph.required_outputs(name) for name in sorted(replace)}
     if not need:
         return None
     deadline = time.monotonic() + wait
@@ -280,9 +339,18 @@ def _wait_for_replacements(watcher: Any, ex: Any, graph: Any, replace: set[str],
                   'use_sim_time:=true)', file=sys.stderr)
             told = True
         ex.spin_once(timeout_sec=0.05)
-    for name, topics in need.items():
-        who = {f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-               for t in topics for i in watcher.get_publishers_info_by_topic(t)}
+    # Who they are: a publisher is discovered before the name of its node (rmw's
+    # '_NODE_NAME_UNKNOWN_' until then); up to 5 s more for the names.
+    names_by = time.monotonic() + 5.0
+    while True:
+        infos = {name: [i for t in topics for i in watcher.get_publishers_info_by_topic(t)]
+                 for name, topics in need.items()}
+        if time.monotonic() > names_by or not any(
+                'UNKNOWN' in i.node_name for v in infos.values() for i in v):
+            break
+        ex.spin_once(timeout_sec=0.02)
+    for name, found_infos in infos.items():
+        who = {f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in found_infos}
         found[name] = ', '.join(sorted(who))
     return None
 

@@ -32,6 +32,7 @@ from launch_scripts.graph.description import codec, Graph
 from launch_scripts.graph.scenario import Scenario
 from launch_scripts.ros.env import StopFlag
 from launch_scripts.ros.node import CountingNode, make_executor, Tally
+from launch_scripts.runners.foreign import foreign_graph, FOREIGN_LOOK, refuse_foreign_graph
 from launch_scripts.runners.outcome import block_reports, RunOutcome
 from launch_scripts.runners.progress import Progress
 
@@ -201,36 +202,6 @@ class LockstepRunner:
         for node in self.nodes:
             self.executor.remove_node(node)
         self.executor.shutdown()
-
-
-FOREIGN_LOOK = 1.0   # [s] how long discovery may take before another graph is looked for
-
-
-class ForeignGraphError(RuntimeError):
-    """Another graph publishes this graph's topics in the same ROS domain."""
-
-
-def foreign_graph(node: Node, expected: dict[str, int]) -> str | None:
-    """Why another graph is in this domain, or None: ``expected`` is topic -> publishers of
-    this run. The text names the domain and how to choose another one."""
-    import os
-    domain = int(os.environ.get('ROS_DOMAIN_ID', '0') or 0)
-    for topic, n in expected.items():
-        have = node.count_publishers(topic)
-        if have > n:
-            other = 1 + (domain % 100)
-            return (f'another ROS graph is running in ROS_DOMAIN_ID={domain}: {topic} has {have} '
-                    f'publishers, this run {n}; stop it or run this one in another domain '
-                    f'(e.g. ROS_DOMAIN_ID={other} fsw-cell run ...)')
-    return None
-
-
-def refuse_foreign_graph(node: Node, expected: dict[str, int]) -> None:
-    """Refuse to run next to another graph (:func:`foreign_graph`): its messages would reach
-    this run's nodes and recorder."""
-    text = foreign_graph(node, expected)
-    if text is not None:
-        raise ForeignGraphError(text)
 
 
 def _node_kwargs(ctx: Any, params: dict[str, Any], *, sim_time: bool = True
@@ -405,11 +376,9 @@ class LockstepCell:
 
 
 def required_outputs(graph: Graph, name: str) -> list[str]:
-    """The topics the rest of ``graph`` consumes from node ``name``: what a replacement must
-    publish (its outputs only the recorder reads are optional)."""
-    spec = graph.node(name)
-    return [o.topic for o in spec.outputs
-            if any(node != name for node, _ in graph.consumers(o.topic))]
+    """The topics the rest of ``graph`` consumes from node ``name`` (``Graph.required_outputs``):
+    what a replacement must publish."""
+    return graph.required_outputs(name)
 
 
 def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,

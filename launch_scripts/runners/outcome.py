@@ -33,6 +33,9 @@ class RunOutcome:
     startup_wall_time : float
         Live runs: wall time [s] from the command's start to the first ``/clock`` (t = 0, the
         first ``/joint_states``); 0 where not measured.
+    node_start : str
+        Live runs: how the node processes were started, ``fork`` (from the warmed runner) or
+        ``exec`` (each executable), and why not forked; '' elsewhere.
     """
 
     published: dict[str, int]
@@ -46,6 +49,7 @@ class RunOutcome:
     loop_wall_time: float = 0.0
     replaced: dict[str, str] = field(default_factory=dict)
     startup_wall_time: float = 0.0
+    node_start: str = ''
 
 
 Reports = tuple[dict[str, dict[str, int]], dict[str, list[str]], dict[str, list[str]]]
