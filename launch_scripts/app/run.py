@@ -127,8 +127,8 @@ def _prepare_out(sc: Scenario, out: str | Path | None) -> Path:
 RUN_KEYS = ('scenario', 'mode', 'sim_time', 'wall_time', 'interrupted', 'messages_published',
             'messages_recorded', 'messages_lost', 'node_stats', 'loop_real_time_factor',
             'late_plant_steps', 'late_plant_step_share', 'paced_real_time_factor', 'foxglove',
-            'replaced', 'startup_wall_time', 'node_start', 'force_error_rms_filtered', 'status',
-            'reasons')
+            'replaced', 'startup_wall_time', 'startup_steps', 'node_start',
+            'force_error_rms_filtered', 'status', 'reasons')
 
 
 def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = None,
@@ -217,6 +217,8 @@ def _run_scenario(name: str, *, mode: str, duration: float | None, overrides: Se
         summary['replaced'] = o.replaced
     if o.startup_wall_time:
         summary['startup_wall_time'] = o.startup_wall_time
+    if o.startup_steps:
+        summary['startup_steps'] = o.startup_steps
     if o.node_start:
         summary['node_start'] = o.node_start
     if o.loop_wall_time > 0 and sim > 0:

@@ -151,6 +151,7 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
     interrupted = False
     died: list[str] = []
     watcher = ctx = None
+    steps: dict[str, float] = {}
     try:
         # Every process at once, the plant behind its start gate: it publishes t = 0 once the
         # gate is opened and its outputs have the matches the graph needs.
@@ -169,6 +170,7 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
             rsi = any(g.prefix == 'rsi.' and 'live' in {f.name for f in fields(g.load())}
                       for g in spec.params)
             start(spec.name, spec.executable, ['-p', 'rsi.live:=true'] if rsi else [])
+        steps['nodes_started'] = round(process_age(), 3)
 
         # rclpy only now: no fork follows.
         import rclpy
@@ -199,7 +201,9 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
             _wait_until_ready(watcher, ex, set(ours), [
                 counts / f'{name}.ready' for name in
                 [spec.name for spec in [master] + others] + ['bag_recorder']], procs, logs)
+            steps['nodes_ready'] = round(process_age(), 3)
             _open_gate(watcher, ex, master.name, logs)
+            steps['gate_opened'] = round(process_age(), 3)
             bar = Progress(sc.duration, enabled=progress, label=f'{sc.name} live')
             # Matching, the plant's 1 s grace and its first steps, at any real_time_factor.
             start_by = time.monotonic() + 30.0 + 3 * 0.004 / float(real_time_factor)
@@ -261,7 +265,7 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
         died.append(f'the bag cannot be read: {exc}')
     return RunOutcome(published, recorded, interrupted, sim[0], stats, errors, faults, died,
                       replaced=replaced, startup_wall_time=first_clock[0] if first_clock else 0.0,
-                      node_start=node_start)
+                      node_start=node_start, startup_steps=steps)
 
 
 def _wait_until_ready(watcher: Any, ex: Any, want: set[str], ready: list[Path],

@@ -33,6 +33,9 @@ class RunOutcome:
     startup_wall_time : float
         Live runs: wall time [s] from the command's start to the first ``/clock`` (t = 0, the
         first ``/joint_states``); 0 where not measured.
+    startup_steps : dict
+        Live runs: wall time [s] from the command's start at which the node processes were
+        started, all were ready (matched), the start gate opened; empty elsewhere.
     node_start : str
         Live runs: how the node processes were started, ``fork`` (from the warmed runner) or
         ``exec`` (each executable), and why not forked; '' elsewhere.
@@ -50,6 +53,7 @@ class RunOutcome:
     replaced: dict[str, str] = field(default_factory=dict)
     startup_wall_time: float = 0.0
     node_start: str = ''
+    startup_steps: dict[str, float] = field(default_factory=dict)
 
 
 Reports = tuple[dict[str, dict[str, int]], dict[str, list[str]], dict[str, list[str]]]
