@@ -69,6 +69,15 @@ def test_every_plotted_path_names_a_numeric_field_of_a_catalogue_topic():
             _resolve(bad)
 
 
+def test_every_panel_reads_catalogue_topics_the_live_view_serves():
+    # What the live view test checks a connected client receives (test_live_view.py).
+    panels = fl.panel_topics(fl.layout())
+    assert set(panels) == set(fl.layout()['configById'])
+    assert panels['Plot!deviation'] == set(fl.SCRIPT_INPUTS)
+    assert set(fl.SCRIPT_INPUTS) == {'/tcp_pose', '/tcp_pose_programmed'}
+    assert set().union(*panels.values()) <= set(TOPICS) | {'/robot_description'}
+
+
 def test_3d_panel_shows_urdf_markers_and_tf_in_world():
     cfg = fl.layout()['configById']['3D!cell']
     assert cfg['followTf'] == 'world'

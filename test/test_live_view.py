@@ -179,7 +179,18 @@ def test_a_viewer_of_a_live_run_gets_the_bags_bytes_and_a_stalled_one_breaks_not
     _check_against_bag(seen, r.bag, _bag_topics(r.bag))
     first = min(int(t) for topic, t, _ in seen['messages'] if topic == '/joint_states')
     assert first >= 2_000_000_000
-    assert {'/robot_description', '/tf_static'} <= {t for t, _, _ in seen['messages']}
+    got = {t for t, _, _ in seen['messages']}
+    assert {'/robot_description', '/tf_static'} <= got
+    # What a person connecting Foxglove with the shipped layout sees: every panel fed, with
+    # every topic it reads that the run published (a 6 s run has no force reference yet: it
+    # comes when force control starts, and a viewer joining later gets it latched).
+    from launch_scripts.app.foxglove_layout import layout, panel_topics
+    from launch_scripts.bags.reader import bag_info
+    published = {t.name for t in bag_info(r.bag).topics if t.count}
+    unfed = {panel: sorted((topics & published) - got)
+             for panel, topics in panel_topics(layout()).items()
+             if (topics & published) - got or not topics & got}
+    assert not unfed, unfed
     fox = s['foxglove']
     assert fox['url'] == f'ws://127.0.0.1:{port}' and fox['clients'] == 2
     print(f"\nlive short_weld with a viewer and a stalled viewer: status {s['status']}, "

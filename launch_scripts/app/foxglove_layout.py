@@ -109,6 +109,28 @@ def plot_paths(layout: dict[str, Any]) -> list[str]:
             for p in cfg['paths']]
 
 
+#: The topics the user script reads (its ``inputs`` line).
+SCRIPT_INPUTS = tuple(json.loads(next(
+    line for line in PATH_DEVIATION_SCRIPT.splitlines()
+    if line.startswith('export const inputs = ')).split('=', 1)[1].strip().rstrip(';')))
+
+
+def panel_topics(layout: dict[str, Any]) -> dict[str, set[str]]:
+    """Panel -> the topics it needs messages of to show something: a plot's paths (the user
+    script's output by the script's inputs), the 3D panel's topics and TF (``/tf``,
+    ``/tf_static``)."""
+    out: dict[str, set[str]] = {}
+    for key, cfg in layout['configById'].items():
+        if key.startswith('Plot!'):
+            topics = {p['value'].split('.')[0] for p in cfg['paths']}
+            if SCRIPT_OUTPUT in topics:
+                topics = (topics - {SCRIPT_OUTPUT}) | set(SCRIPT_INPUTS)
+            out[key] = topics
+        elif key.startswith('3D!'):
+            out[key] = set(cfg['topics']) | {'/tf', '/tf_static'}
+    return out
+
+
 def layout() -> dict[str, Any]:
     """The layout as a dict (the JSON Foxglove and Lichtblick import)."""
     three_d = {
