@@ -14,7 +14,7 @@ DDS endpoint and cannot change what the cell publishes or records.
   them) is sent to a client when it subscribes, with its own timestamp.
 - **Bounded**: every client has an outbox of ``backlog`` messages (the SDK's); when a client
   reads too slowly the oldest frames of its outbox are dropped, never the run slowed. Logging a
-  message costs ~1 us and never blocks; nothing is encoded for a topic no client subscribes.
+  message never blocks; nothing is encoded for a topic no client subscribes.
 - **Counted** (:meth:`LiveView.stats`): clients that subscribed, frames handed to clients
   (messages x subscribed clients) and their bytes, messages latched, and the SDK's notices
   that a client's outbox was full (it drops the oldest frames and does not report how many).

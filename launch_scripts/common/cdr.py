@@ -1,7 +1,7 @@
 """CDR bytes of the message types of the fsw_cell topics, without building message objects.
 
-The direct runner writes ~17 messages per 4 ms exchange; building rosbags message objects and
-serialising them with ``TYPESTORE.serialize_cdr`` costs ~20 µs a message, this module ~1 µs.
+The direct runner writes ~17 messages per 4 ms exchange, too many to build rosbags message
+objects and serialise each with ``TYPESTORE.serialize_cdr``: this module packs the values.
 The output is byte for byte what ``TYPESTORE.serialize_cdr`` gives (test_cdr.py checks every
 topic type of :data:`launch_scripts.bags.TOPICS`): little-endian CDR (encapsulation header
 ``00 01 00 00``), XCDR1 alignment of every primitive to its size counted from the end of that

@@ -144,7 +144,7 @@ else:
     @kernel
     def new_record(dtype: Any) -> Any:
         """A one-element array of the structured ``dtype`` for a kernel to fill (allocated
-        by the kernel: ~1 µs, where numpy takes ~3 µs for a structured dtype)."""
+        by the kernel, cheaper than numpy's allocation of a structured array from Python)."""
         return np.empty(1, dtype)
 
 

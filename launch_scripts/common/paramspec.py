@@ -35,7 +35,7 @@ T = TypeVar('T')
 
 class _Loader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):  # type: ignore[misc]
     """SafeLoader that reads ``3.0e6`` as a float, as rcl's params-file parser does (libyaml's
-    parser when PyYAML has it: a run reads ~20 params files, 8x faster; the same values)."""
+    parser when PyYAML has it, in C: a run reads ~20 params files; the same values)."""
 
 
 _Loader.add_implicit_resolver(

@@ -284,8 +284,8 @@ class BlockNode(CountingNode):
     def _log_notes(self) -> None:
         """Log the block's notes: infos as they come, warnings and errors at most one a second
         per level (the next one says how many were left out). rclpy's own throttle is not
-        used: every rclpy log call costs ~0.4 ms (it inspects the caller's frame), throttled or
-        not, which a 4 ms cycle cannot afford."""
+        used: every rclpy log call inspects the caller's frame, throttled or not, which a 4 ms
+        cycle cannot afford."""
         notes = self.block.notes
         if not notes:
             return

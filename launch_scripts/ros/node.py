@@ -171,7 +171,8 @@ class CountingNode(Node):
 
 
 def make_executor(context: Context, kind: str = 'events') -> Executor:
-    """Executor for ``context``: ``events`` (rclpy EventsExecutor, ~6x faster) or ``single``."""
+    """Executor for ``context``: ``events`` (rclpy EventsExecutor, the cheaper per callback) or
+    ``single``."""
     if kind == 'events':
         return EventsExecutor(context=context)
     if kind == 'single':
@@ -180,7 +181,7 @@ def make_executor(context: Context, kind: str = 'events') -> Executor:
 
 
 def spin(node: Node) -> None:
-    """Spin one node with the EventsExecutor (~6x cheaper per callback than rclpy.spin's
+    """Spin one node with the EventsExecutor (cheaper per callback than rclpy.spin's
     SingleThreadedExecutor, which matters for a node that keeps up with the 4 ms exchange in
     its own process). Raises what rclpy.spin raises on shutdown."""
     executor = EventsExecutor(context=node.context)

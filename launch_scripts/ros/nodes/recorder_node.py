@@ -179,9 +179,9 @@ def main(args=None):
                       f'bag_recorder: error: {exc}', file=sys.stderr)
                 code = 2
                 return
-            # EventsExecutor: ~70 us per message instead of ~400 us, so the recorder keeps up
-            # with the whole graph (~4000 messages/s) in its own process; raw callbacks take
-            # one argument, which it supports.
+            # EventsExecutor: cheaper per message than the SingleThreadedExecutor, so the
+            # recorder keeps up with the whole graph (~4000 messages/s) in its own process;
+            # raw callbacks take one argument, which it supports.
             executor = EventsExecutor()
             executor.add_node(node)
             while not stop.stopped:
