@@ -410,12 +410,14 @@ class TimeMasterNode(BlockNode):
                 return
             # A topic with several readers passes at its first match: give the others a moment
             # (endpoint discovery reaches every participant at about the same time). Behind
-            # the start gate the runner has seen every node's publishers match all their
-            # readers already, and the matches counted here are all this node's outputs need.
+            # the start gate the runner has seen every subscription of the graph already, but
+            # a best-effort reader (the recorder's /clock) can still miss what is sent right
+            # after the match: without these 0.1 s a live run lost its first 20 /clock
+            # messages in the recorder (a fresh-clone CI run).
             now = time.monotonic()
             if self._matched_at is None:
                 self._matched_at = now
-            if not getattr(npar, 'start_gate', False) and now - self._matched_at < 1.0:
+            if now - self._matched_at < (0.1 if getattr(npar, 'start_gate', False) else 1.0):
                 return
             self._started = True
             self.publish_initial()
