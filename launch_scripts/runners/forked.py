@@ -4,12 +4,14 @@ A node process started by exec pays, each on its own, Python's start, numpy, num
 registry, its block's modules and compiled kernels (about 1.9 s of CPU each, six of them on
 two cores). The runner needs the same modules anyway (a scenario's possible-geometry check
 initialises numba). So, when it may, the live runner builds every block of the run once
-(:func:`warm_blocks`: what each node loads when it is built, then released), and forks one
-child per node. Each child is an OS process of its own, like ``ros2 run``'s: it imports rclpy,
-builds its node and joins the domain by itself (its own rclpy Context and DDS participant,
-started after the fork), and runs the executable's ``main`` (the console-script target of the
-graph description) with the command line it would have been exec'ed with. Nothing of ROS is
-shared: the runner imports rclpy only after its last fork.
+(:func:`warm_blocks`: what each node loads when it is built, then released), imports the ROS
+interface classes and their type supports (:func:`preload_interfaces`: plain Python and C
+libraries, no rclpy, no thread), freezes its heap (:func:`freeze_heap`) and forks one child
+per node. Each child is an OS process of its own, like ``ros2 run``'s: it imports rclpy, builds
+its node and joins the domain by itself (its own rclpy Context and DDS participant, started
+after the fork), and runs the executable's ``main`` (the console-script target of the graph
+description) with the command line it would have been exec'ed with. No rclpy state is shared:
+the runner imports rclpy only after its last fork.
 
 Forking is only safe from a process with one thread (a thread that holds a lock at the fork
 leaves it held in the child forever): :func:`fork_allowed` says so from ``/proc``, and the
