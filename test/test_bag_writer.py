@@ -195,10 +195,14 @@ def test_at_any_moment_the_bag_on_disk_holds_every_message_up_to_its_last_chunk(
 
 
 def test_poll_closes_the_open_chunk_once_its_wall_time_bound_has_passed(tmp_path):
-    w = BagWriter(tmp_path / 'bag', TOPICS, chunking=ChunkPolicy(period=0.001, span=0.0))
+    # A bound long enough that the write itself does not reach it (a write after the bound
+    # closes the chunk at once: with 1 ms, a fresh-clone CI run under load saw the write close
+    # it, and then poll had nothing left to close).
+    w = BagWriter(tmp_path / 'bag', TOPICS, chunking=ChunkPolicy(period=0.2, span=0.0))
     assert not w.poll()  # nothing to close
     w.write('/clock', 1, cdr.clock(1))
-    time.sleep(0.002)  # let the 1 ms bound pass
+    assert w.chunk_count == 0   # within the bound: kept open
+    time.sleep(0.25)  # let the bound pass
     assert w.poll() and w.chunk_count == 1
     info = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())
     assert info['rosbag2_bagfile_information']['message_count'] == 1
