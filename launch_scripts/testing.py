@@ -48,7 +48,7 @@ from rclpy.node import Node
 
 from launch_scripts.graph.description import CELL
 from launch_scripts.graph.scenario import Scenario
-from launch_scripts.runners.lockstep import LockstepCell, required_outputs
+from launch_scripts.runners.lockstep import LockstepCell
 
 
 def required_topics(node: str, scenario: str | Scenario = 'short_weld') -> list[str]:
@@ -56,7 +56,7 @@ def required_topics(node: str, scenario: str | Scenario = 'short_weld') -> list[
     of the graph consumes from it."""
     from launch_scripts.app.run import resolve
     sc = scenario if isinstance(scenario, Scenario) else resolve(scenario)
-    return required_outputs(sc.graph, node)
+    return sc.graph.required_outputs(node)
 
 
 class Cell:

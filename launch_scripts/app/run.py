@@ -152,7 +152,8 @@ def run_scenario(name: str, *, mode: str = 'lockstep', duration: float | None = 
         from launch_scripts.graph.description import CELL
         from launch_scripts.runners.foreign import FOREIGN_LOOK
         from launch_scripts.runners.forked import start_look
-        look = start_look(FOREIGN_LOOK, [t.name for t in CELL.topics])
+        from launch_scripts.runners.live import look_topics
+        look = start_look(FOREIGN_LOOK, look_topics(CELL))
     try:
         return _run_scenario(name, mode=mode, duration=duration, overrides=overrides, out=out,
                              report=report, progress=progress,

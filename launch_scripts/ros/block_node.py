@@ -40,7 +40,7 @@ from launch_scripts.graph.description import CELL, codec, Graph, NodeSpec
 from launch_scripts.ros import qos
 from launch_scripts.ros.msgconv import msg_class
 from launch_scripts.ros.node import CountingNode
-from launch_scripts.ros.params import declare_params
+from launch_scripts.ros.params import declare_params, topic_counts
 
 #: Out-of-horizon trigger stamps in a row, following each other, that make a jump of sim time.
 JUMP_CONFIRM = 3
@@ -121,8 +121,7 @@ class BlockNode(CountingNode):
         # Live runs: report ready once every publisher has the readers the graph needs and
         # every subscription the publishers it needs (both sides of each match: a reliable
         # message sent before the reader has matched its writer is not delivered).
-        self._readers = {t: int(n) for t, _, n in (r.rpartition('=') for r in outputs.readers
-                                                   if r)}
+        self._readers = topic_counts(outputs.readers)
         unknown = sorted(set(self._readers) - {o.topic for o in spec.outputs}
                          - set(self._subs))
         if unknown:

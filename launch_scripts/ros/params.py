@@ -110,3 +110,9 @@ def declare_params(node: Node, *classes: type | tuple[type, str]) -> tuple[Any, 
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
     return tuple(out)
+
+
+def topic_counts(items: Any) -> dict[str, int]:
+    """``{topic: n}`` of a ``topic=n`` string-array parameter (a node's ``output.readers``, the
+    recorder's ``writers``: the matches the live runner tells each process to wait for)."""
+    return {t: int(n) for t, _, n in (item.rpartition('=') for item in items if item)}

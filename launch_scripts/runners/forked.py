@@ -152,30 +152,22 @@ def _exit_code(exc: SystemExit) -> int:
     return 1
 
 
-def fork_main(target: str, argv: Sequence[str], env: Mapping[str, str], log: Path
-              ) -> ForkedProcess:
-    """Fork a child that runs ``target`` (``module:function``, a console-script target) as the
-    process ``argv`` would: ``sys.argv = argv``, environment ``env``, stdout and stderr to
-    ``log``; its exit status is what the function's ``sys.exit`` (or an uncaught exception: 1,
-    the traceback in the log) says. The child never returns into the caller."""
-    module, _, func = target.partition(':')
-    fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o644)
+def _fork(child: Callable[[], Any], argv: Sequence[str], env: Mapping[str, str],
+          log: int | None = None, keep: Iterable[int] = ()) -> ForkedProcess:
+    """Fork a child that sets itself up (:func:`_child_setup`: output to ``log``, descriptors
+    but ``keep`` closed, environment ``env``, the name of ``argv[0]``), runs ``child()`` and
+    exits with what it gives: 0, the ``sys.exit`` code, 130 for an interrupt, 1 for any other
+    exception (its traceback in the log). The child never returns into the caller; the parent
+    gets the child as a :class:`ForkedProcess`."""
     for stream in (sys.stdout, sys.stderr):
         stream.flush()
-    try:
-        pid = os.fork()
-    except OSError:
-        os.close(fd)
-        raise
+    pid = os.fork()
     if pid:
-        os.close(fd)
         return ForkedProcess(pid, argv)
     code = 1
     try:
-        _child_setup(fd, env, name=Path(argv[0]).name)
-        sys.argv = list(argv)
-        main: Callable[[], Any] = getattr(importlib.import_module(module), func)
-        main()
+        _child_setup(log, env, keep, name=Path(argv[0]).name)
+        child()
         code = 0
     except SystemExit as exc:
         code = _exit_code(exc)
@@ -190,6 +182,26 @@ def fork_main(target: str, argv: Sequence[str], env: Mapping[str, str], log: Pat
             sys.stderr.flush()
         finally:
             os._exit(code)
+
+
+def fork_main(target: str, argv: Sequence[str], env: Mapping[str, str], log: Path
+              ) -> ForkedProcess:
+    """Fork a child that runs ``target`` (``module:function``, a console-script target) as the
+    process ``argv`` would: ``sys.argv = argv``, environment ``env``, stdout and stderr to
+    ``log``; its exit status is what the function's ``sys.exit`` (or an uncaught exception: 1,
+    the traceback in the log) says."""
+    module, _, func = target.partition(':')
+
+    def run() -> None:
+        sys.argv = list(argv)
+        main: Callable[[], Any] = getattr(importlib.import_module(module), func)
+        main()
+
+    fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC, 0o644)
+    try:
+        return _fork(run, argv, env, log=fd)
+    finally:
+        os.close(fd)
 
 
 def warm_blocks(build: Iterable[Callable[[], Any]], master: Callable[[], Any] | None = None
@@ -373,22 +385,15 @@ def start_look(seconds: float, topics: Sequence[str]) -> Look:
         return Look(None, -1, here=lambda: _look_doc(seconds, topics))
     r, w = os.pipe()
     stop_r, stop_w = os.pipe()
-    for stream in (sys.stdout, sys.stderr):
-        stream.flush()
-    pid = os.fork()
-    if pid:
-        os.close(w)
-        os.close(stop_r)
-        return Look(ForkedProcess(pid, ['look']), r, stop=stop_w)
-    code = 0
-    try:
-        os.close(r)
-        os.close(stop_w)
-        _child_setup(None, dict(os.environ), keep=(w, stop_r))
+
+    def answer() -> None:
         data = json.dumps(_look_doc(seconds, topics, stop_r)).encode()
         while data:
             data = data[os.write(w, data):]
-    except BaseException:
-        code = 1
+
+    try:
+        proc = _fork(answer, ['fsw_cell_look'], dict(os.environ), keep=(w, stop_r))
     finally:
-        os._exit(code)
+        os.close(w)
+        os.close(stop_r)
+    return Look(proc, r, stop=stop_w)

@@ -15,6 +15,7 @@ import time
 from typing import Any, Sequence
 
 from launch_scripts.bags.catalogue import topics_of
+from launch_scripts.graph.description import Graph
 from launch_scripts.graph.scenario import Scenario
 from launch_scripts.ros.env import PARENT_ENV, StopFlag
 from launch_scripts.ros.leftovers import clean_leftovers, counts_dir, DomainLock
@@ -71,7 +72,7 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
     """
     clean_leftovers()
     with DomainLock(f'{sc.name}, live'):
-        look = look or start_look(FOREIGN_LOOK, _look_topics(sc))
+        look = look or start_look(FOREIGN_LOOK, look_topics(sc.graph))
         try:
             return _run_live(sc, folder, progress=progress, real_time_factor=real_time_factor,
                              recorder_params=recorder_params, replace=set(replace),
@@ -80,9 +81,10 @@ def run_live(sc: Scenario, folder: Path, *, progress: bool = True,
             look.close()
 
 
-def _look_topics(sc: Scenario) -> list[str]:
-    """The topics a look must count publishers of: the time master's outputs."""
-    return [o.topic for o in sc.graph.time_master.outputs]
+def look_topics(graph: Graph) -> list[str]:
+    """The topics a look for another graph counts publishers of: the time master's outputs
+    (what :func:`~launch_scripts.runners.foreign.refuse_foreign_graph` is asked about)."""
+    return [o.topic for o in graph.time_master.outputs]
 
 
 def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: float,
@@ -145,7 +147,7 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
             f'another ROS graph is running in ROS_DOMAIN_ID={domain} (nodes {clash}); stop '
             f'it or run this one in another domain (e.g. ROS_DOMAIN_ID='
             f'{1 + int(domain) % 100} fsw-cell run ...)')
-    refuse_foreign_graph(Seen(seen['publishers']), {o.topic: 0 for o in master.outputs})
+    refuse_foreign_graph(Seen(seen['publishers']), dict.fromkeys(look_topics(graph), 0))
     forking = why_not is None
     node_start = 'fork' if forking else f'exec ({why_not})'
     interrupted = False

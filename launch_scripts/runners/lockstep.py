@@ -28,7 +28,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 from rclpy.context import Context
 from rclpy.node import Node
 
-from launch_scripts.graph.description import codec, Graph
+from launch_scripts.graph.description import codec
 from launch_scripts.graph.scenario import Scenario
 from launch_scripts.ros.env import StopFlag
 from launch_scripts.ros.node import CountingNode, make_executor, Tally
@@ -261,7 +261,7 @@ class LockstepCell:
             raise ValueError(f'replace: {graph.time_master.name} owns sim time and cannot be '
                              'replaced in lockstep (a lockstep step is its advance)')
         for name, node in replace.items():
-            missing = sorted(set(required_outputs(graph, name))
+            missing = sorted(set(graph.required_outputs(name))
                              - {p.topic_name for p in node.publishers})
             if missing:
                 raise ValueError(f'replace: the node replacing {name} '
@@ -373,12 +373,6 @@ class LockstepCell:
         self.nodes = []
         for node in getattr(self, 'replaced', {}).values():
             uninstrument(node)
-
-
-def required_outputs(graph: Graph, name: str) -> list[str]:
-    """The topics the rest of ``graph`` consumes from node ``name`` (``Graph.required_outputs``):
-    what a replacement must publish."""
-    return graph.required_outputs(name)
 
 
 def run_lockstep(sc: Scenario, folder: Path, *, progress: bool = True,

@@ -37,7 +37,7 @@ from launch_scripts.ros import qos
 from launch_scripts.ros.env import apply_defaults, die_with_parent, StopFlag
 from launch_scripts.ros.msgconv import msg_class
 from launch_scripts.ros.node import CountingNode
-from launch_scripts.ros.params import declare_params
+from launch_scripts.ros.params import declare_params, topic_counts
 
 _STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -82,7 +82,7 @@ class BagRecorderNode(CountingNode):
                 _CLOCK_SUB if graph.topic(topic).sub_qos == 'clock' else _SUB_QOS[kind],
                 raw=True)
         self.get_logger().info(f'recording {len(wanted)} topics to {self.output}')
-        need = {t: int(n) for t, _, n in (w.rpartition('=') for w in self.params.writers if w)}
+        need = topic_counts(self.params.writers)
         unknown = sorted(set(need) - set(subs))
         if unknown:
             raise ValueError(f"bag_recorder: parameter 'writers' names {unknown}, not recorded")
