@@ -1,7 +1,7 @@
 """This tree against another checkout of the project, runs alternated in one session: JSON.
 
     python bench/bench_compare.py --baseline OTHER_CHECKOUT [--repeats 2] [--scenario S]
-        [--modes direct,lockstep,live] [--fresh-clone] [--make-test]
+        [--modes direct,lockstep,live | --modes ''] [--fresh-clone] [--make-test]
 
 Both checkouts must have their venv (``make install``). For each repeat, in turn for the
 baseline and this tree (B A B A ...: a drift of the machine's speed hits both):
@@ -130,7 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--baseline', type=Path, required=True, help='the other checkout')
     ap.add_argument('--repeats', type=int, default=2)
     ap.add_argument('--scenario', default='linear_weld')
-    ap.add_argument('--modes', default='direct,lockstep')
+    ap.add_argument('--modes', default='direct,lockstep',
+                    help="comma-separated; '' for none (with --fresh-clone: only `make run`)")
     ap.add_argument('--fresh-clone', action='store_true',
                     help='also time `make run` in a fresh clone of each tree')
     ap.add_argument('--make-test', action='store_true',
@@ -145,9 +146,10 @@ def main(argv: list[str] | None = None) -> int:
                 print(f'bench_compare: {exc}', file=sys.stderr)
                 return 2
     rows: dict[str, dict[str, list[float]]] = {k: {} for k in trees}
-    for _ in range(args.repeats):
+    modes = [m for m in args.modes.split(',') if m]
+    for _ in range(args.repeats if modes else 0):
         for name, tree in trees.items():
-            for mode in args.modes.split(','):
+            for mode in modes:
                 for key, value in _run(tree, args.scenario, mode).items():
                     rows[name].setdefault(f'{mode}_{key}', []).append(value)
             rows[name].setdefault('plant_weld_rtf', []).append(_plant(tree))

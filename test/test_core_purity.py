@@ -101,6 +101,7 @@ def _in(name: str, roots: tuple[str, ...]) -> bool:
 _PROBE = '''
 import importlib, json, os, sys
 import numpy, scipy.linalg, scipy.signal, yaml
+import numba, pinocchio
 ros, up = json.loads(sys.argv[1]), json.loads(sys.argv[2])
 inside = lambda m, roots: any(m == r or m.startswith(r + '.') for r in roots)
 for module in sys.argv[3:]:
