@@ -240,18 +240,12 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
                      f'{_last_line(logs / (n + ".log"))}' for n, p in procs.items()
                      if p.poll() is not None and not any(d.startswith(n + ' ') for d in died)]
     finally:
-        # Producers first, the recorder last, so it receives everything they published.
-        order = [master.name] + [spec.name for spec in reversed(others)] + ['bag_recorder']
-        for name in order:
-            p = procs.get(name)
-            if p is not None and p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(timeout=20.0)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-            if name == order[-2]:
-                time.sleep(0.5)  # the recorder's last messages are in flight
+        # The producers first (all at once: each is idle, its last messages sent), the
+        # recorder last, so it receives everything they published.
+        producers = [master.name] + [spec.name for spec in others]
+        _interrupt([procs[n] for n in producers if n in procs])
+        time.sleep(0.5)  # the recorder's last messages are in flight
+        _interrupt([procs[n] for n in ['bag_recorder'] if n in procs])
         if watcher is not None:
             watcher.destroy_node()
         if ctx is not None:
@@ -268,6 +262,21 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
     return RunOutcome(published, recorded, interrupted, sim[0], stats, errors, faults, died,
                       replaced=replaced, startup_wall_time=first_clock[0] if first_clock else 0.0,
                       node_start=node_start, startup_steps=steps)
+
+
+def _interrupt(procs: Sequence[Any], timeout: float = 20.0) -> None:
+    """SIGINT to each running process of ``procs``, then wait for all of them together (a
+    process still running after ``timeout`` seconds is killed)."""
+    running = [p for p in procs if p.poll() is None]
+    for p in running:
+        p.send_signal(signal.SIGINT)
+    end = time.monotonic() + timeout
+    for p in running:
+        try:
+            p.wait(timeout=max(0.0, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
 
 
 def _wait_until_ready(watcher: Any, ex: Any, want: set[str], ready: list[Path],
