@@ -59,6 +59,9 @@ class PlantBlock(Block):
         self.exchange_ns = int(round(params.exchange_period * 1e9))
         self.t_ns = 0
         self.clamped_commands = 0
+        # Steps integrated without a new command, or without a new process wrench, once the
+        # stream has begun (held inputs: a producer that fell behind, the loop open meanwhile).
+        self.stale_command_steps = self.stale_wrench_steps = 0
         self.last: PlantOutputs | None = None
         self._cmd: Held[JointCommand] = Held()
         self._wrench: Held[Any] = Held()
@@ -140,6 +143,10 @@ class PlantBlock(Block):
             jac = jacs.get(ns)
             wrench = ProcessWrench(t=ns * 1e-9, F_T_T=F) if jac is None else ProcessWrench(
                 t=ns * 1e-9, F_T_T=F, k_d=float(jac[0]), c_d=float(jac[1]), n_W=jac[2:5])
+        if cmd is None and self._cmd.taken >= 0:
+            self.stale_command_steps += 1
+        if got is None and self._wrench.taken >= 0:
+            self.stale_wrench_steps += 1
         out, self.state = plant_step(self.robot, self.params, self.state, command=cmd,
                                      wrench=wrench, dt=self.params.exchange_period,
                                      structure=self.structure)
@@ -166,5 +173,7 @@ class PlantBlock(Block):
 
     def stats(self) -> dict[str, int]:
         out = super().stats()
-        out['clamped_commands'] = self.clamped_commands
+        out.update(clamped_commands=self.clamped_commands,
+                   stale_command_steps=self.stale_command_steps,
+                   stale_wrench_steps=self.stale_wrench_steps)
         return out
