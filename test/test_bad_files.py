@@ -19,7 +19,6 @@ from launch_scripts.bags.reindex import reindex
 from launch_scripts.common.errors import ScenarioError
 from launch_scripts.graph.scenario import load_scenario
 
-pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 SHORT_WELD = ROOT / 'config' / 'scenarios' / 'short_weld.yaml'
 
@@ -36,6 +35,7 @@ def _cli(*args, cwd, limit_bytes=None):
                           preexec_fn=limit if limit_bytes else None)
 
 
+@pytest.mark.slow
 def test_a_run_whose_bag_cannot_be_written_fails_naming_the_file_and_leaves_nothing_half_written(
         tmp_path):
     out = tmp_path / 'run'
@@ -56,6 +56,7 @@ def test_a_run_whose_bag_cannot_be_written_fails_naming_the_file_and_leaves_noth
     assert sum(t.count for t in bag_info(out / 'bag').topics) > 1000
 
 
+@pytest.mark.slow
 def test_a_run_that_cannot_write_its_parameters_fails_naming_the_file(tmp_path):
     out = tmp_path / 'run'
     r = _cli('run', 'short_weld', '--mode', 'direct', '--no-report', '-q', '--out', str(out),
@@ -97,6 +98,7 @@ def test_an_ill_typed_scenario_duration_and_overrides_are_refused(tmp_path):
         load_scenario(path)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('kind', ['scenario', 'params', 'program'])
 def test_a_binary_file_is_one_line_naming_it(tmp_path, kind):
     junk = bytes(range(256)) * 4

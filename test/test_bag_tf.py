@@ -11,8 +11,6 @@ from fsw_robot_sim.structure import catalogue_overrides
 from launch_scripts.app.run import run_scenario
 from launch_scripts.bags.catalogue import TYPESTORE
 
-pytestmark = pytest.mark.slow
-
 
 def _X(tr):
     """4x4 of a geometry_msgs/Transform (rosbags message)."""
@@ -48,6 +46,7 @@ def weld_bag(tmp_path_factory):
     return r.bag
 
 
+@pytest.mark.slow
 def test_tf_static_and_tf_compose_world_to_tool_into_the_recorded_tcp_pose(weld_bag):
     static, dynamic, poses = {}, {}, {}
     with AnyReader([weld_bag], default_typestore=TYPESTORE) as reader:

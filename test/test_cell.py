@@ -33,7 +33,6 @@ from launch_scripts.ros.node import CountingNode
 from launch_scripts.runners.direct import DirectGraph
 from launch_scripts.runners.lockstep import LockstepRunner
 
-pytestmark = pytest.mark.slow
 
 LOCKSTEP_S = 3.0
 REPO = Path(__file__).resolve().parents[1]
@@ -57,6 +56,7 @@ def runs(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_two_lockstep_runs_with_the_same_seed_give_identical_payloads(runs):
     a, b = _by_topic(runs['a'].bag), _by_topic(runs['b'].bag)
     assert set(a) == set(b) and '/fsw/wrench' in a
@@ -69,6 +69,7 @@ def test_two_lockstep_runs_with_the_same_seed_give_identical_payloads(runs):
     assert max(forces) > 500.0
 
 
+@pytest.mark.slow
 def test_direct_and_lockstep_give_bit_identical_payloads(runs):
     a, d = _by_topic(runs['a'].bag), _by_topic(runs['d'].bag)
     differing = [t for t in a if a[t] != d.get(t)]
@@ -82,6 +83,7 @@ def _nonzero(counts):
     return {t: n for t, n in counts.items() if n}
 
 
+@pytest.mark.slow
 def test_recording_loses_nothing_in_lockstep_and_counts_match_the_rates(runs):
     for name in ('a', 'd'):
         r = runs[name]
@@ -96,6 +98,7 @@ def test_recording_loses_nothing_in_lockstep_and_counts_match_the_rates(runs):
         assert abs(counts[topic] - (steps + 1)) <= 1, (topic, counts[topic])
 
 
+@pytest.mark.slow
 def test_bag_decodes_with_rosbags_and_mcap_and_report_exists(runs):
     r = runs['a']
     seen: dict[str, int] = {}
@@ -128,6 +131,7 @@ def _weld_metrics(params, *, steps):
     return np.array(t), np.array(force), np.array(depth)
 
 
+@pytest.mark.slow
 def test_graph_coupling_agrees_with_the_process_evaluated_every_integration_step():
     sc = resolve('short_weld', ['fsw_process.vibration_enabled:=false',
                                 'robot_plant.ft_noise_force:=0.0',
@@ -163,6 +167,7 @@ class _Sink(CountingNode):
         self.got.append((ns, m.vector.x, m.vector.y, m.vector.z))
 
 
+@pytest.mark.slow
 def test_replayed_ft_wrench_drives_force_controller_to_the_recorded_correction(ros_context):
     from launch_scripts.bags.reader import read_decoded
     from launch_scripts.ros.nodes.controller_node import ForceControllerNode
@@ -203,6 +208,7 @@ def _cli(*args, timeout=120):
                           env=dict(os.environ))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('command', ['info', 'report', 'play', 'identify process'])
 def test_truncated_bag_is_refused_by_every_command_naming_the_file(tmp_path, command):
     import shutil
@@ -215,6 +221,7 @@ def test_truncated_bag_is_refused_by_every_command_naming_the_file(tmp_path, com
     assert str(mcap) in out.stderr and 'byte offset' in out.stderr, out.stderr
 
 
+@pytest.mark.slow
 def test_sigint_in_the_middle_of_a_run_leaves_a_readable_bag_with_everything(tmp_path):
     out = tmp_path / 'run'
     proc = subprocess.Popen([sys.executable, '-m', 'launch_scripts.app.cli', 'run', 'short_weld',
@@ -251,6 +258,7 @@ def test_topics_table_covers_design_topics():
     assert design <= set(TOPICS)
 
 
+@pytest.mark.slow
 @pytest.mark.live
 def test_live_run_one_process_per_node_records_everything_published(tmp_path, monkeypatch):
     # Each executable exec'ed, as ros2 run starts it (the forked start: test_live_vs_lockstep).
@@ -281,6 +289,7 @@ def test_live_run_one_process_per_node_records_everything_published(tmp_path, mo
     assert (first_wrench.header.stamp.sec, first_wrench.header.stamp.nanosec) == (0, 0)
 
 
+@pytest.mark.slow
 def test_plant_with_the_simplified_model_welds_within_one_percent_of_the_full_model():
     base = ['fsw_process.vibration_enabled:=false']
     sc_full = resolve('short_weld', base)

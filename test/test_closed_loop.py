@@ -58,7 +58,6 @@ from launch_scripts.app.run import resolve
 from launch_scripts.common.paramspec import build
 from launch_scripts.runners.direct import DirectGraph
 
-pytestmark = pytest.mark.slow
 
 DT = 0.004                 # exchange period [s]
 LOWPASS_HZ = 5.0           # cut-off of the zero-phase force filter [Hz]
@@ -408,6 +407,7 @@ def _print(table: dict[str, dict[str, float]]) -> None:
         print(k.ljust(45) + f'{table["robust"][k]:12.5g}{table["pi"][k]:12.5g}')
 
 
+@pytest.mark.slow
 def test_force_settles_within_spec_without_overshoot_after_force_control_is_enabled(weld):
     m = tracking_metrics(weld['robust'])
     assert weld['robust'].faults == 0
@@ -415,6 +415,7 @@ def test_force_settles_within_spec_without_overshoot_after_force_control_is_enab
     assert m['overshoot'] <= SPEC.overshoot, m
 
 
+@pytest.mark.slow
 def test_on_the_real_robot_the_force_settles_within_the_disturbance_settling_time():
     """The plant as shipped: its counterbalance lifts the tool 1 mm in the position-controlled
     plunge (force control starts at ~4.4 kN, not ~6 kN) and its links and bearings soften the
@@ -431,6 +432,7 @@ def test_on_the_real_robot_the_force_settles_within_the_disturbance_settling_tim
     assert m['ss_error_rms'] < 0.01, m
 
 
+@pytest.mark.slow
 def test_steady_state_error_rms_of_the_filtered_force_is_below_1_percent(weld):
     m = tracking_metrics(weld['robust'])
     assert m['ss_window'] > 3.5
@@ -439,6 +441,7 @@ def test_steady_state_error_rms_of_the_filtered_force_is_below_1_percent(weld):
     assert m['ss_error_rms_raw'] > 2 * m['ss_error_rms']
 
 
+@pytest.mark.slow
 def test_one_mm_surface_step_is_back_inside_5_percent_within_the_specified_time(step):
     m = disturbance_metrics(step['robust'])
     assert step['robust'].faults == 0
@@ -451,6 +454,7 @@ def test_one_mm_surface_step_is_back_inside_5_percent_within_the_specified_time(
         -STEP_H, abs=0.3e-3)
 
 
+@pytest.mark.slow
 def test_one_mm_step_is_rejected_within_the_spec_with_the_default_force_limit(step):
     for law, tr in step.items():
         m = disturbance_metrics(tr)
@@ -491,6 +495,7 @@ ALL_METRICS = RST_WINS + ('peak_error', 'disturbance_settling_time_5pct_of_open_
                           'overshoot_of_step', 'ss_error_rms_raw')
 
 
+@pytest.mark.slow
 def test_designed_controller_beats_naive_pi_on_tracking_steady_state_and_step(weld, step):
     table = _table(weld, step)
     _print(table)
@@ -502,6 +507,7 @@ def test_designed_controller_beats_naive_pi_on_tracking_steady_state_and_step(we
     assert step['robust'].saturated_cycles == 0 < step['pi'].saturated_cycles
 
 
+@pytest.mark.slow
 def test_designed_controller_beats_naive_pi_on_every_metric(weld, step):
     table = _table(weld, step)
     _print(table)
@@ -513,6 +519,7 @@ def test_designed_controller_beats_naive_pi_on_every_metric(weld, step):
         assert table['robust'][k] <= table['pi'][k], (k, table)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('case', ['stiffness x0.5', 'stiffness x2', 'one extra RSI cycle'])
 def test_loop_stays_stable_without_limit_cycle(case):
     over = [NO_VIBRATION]

@@ -18,7 +18,6 @@ from rclpy.node import Node
 
 from launch_scripts.graph.description import CELL
 
-pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
 VENV_BIN = Path(sys.executable).parent
@@ -103,6 +102,7 @@ def _resolve(env, exe):
     return Path(out.stdout.strip())
 
 
+@pytest.mark.slow
 def test_colcon_installs_every_existing_executable_under_lib(colcon_install):
     prefix, env = colcon_install
     assert (prefix / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'fsw_cell').exists()
@@ -119,6 +119,7 @@ def test_colcon_installs_every_existing_executable_under_lib(colcon_install):
         assert (prefix / 'share' / 'fsw_cell' / 'config' / rel).exists(), rel
 
 
+@pytest.mark.slow
 def test_unknown_executable_is_reported_with_the_ones_that_exist(colcon_install):
     _, env = colcon_install
     code = ('from launch_scripts.ros.ros2run import find_executable\n'
@@ -129,6 +130,7 @@ def test_unknown_executable_is_reported_with_the_ones_that_exist(colcon_install)
     assert "no executable 'no_such_exe'" in out.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('exe', _entry_points())
 def test_executable_starts_creates_its_node_and_exits_cleanly_on_sigint(
         colcon_install, exe, tmp_path):
@@ -177,6 +179,7 @@ def test_executable_starts_creates_its_node_and_exits_cleanly_on_sigint(
         rclpy.try_shutdown(context=ctx)
 
 
+@pytest.mark.slow
 def test_the_build_compiled_the_installs_kernels(colcon_install):
     """After `colcon build` alone, compiling a kernel of the install loads it from numba's
     cache and saves nothing: no node has anything left to compile."""
@@ -209,6 +212,7 @@ def _interrupted(env, after, extra=()):
             proc.kill()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('after', [1.0, 4.0, 8.0])
 def test_robot_plant_of_a_fresh_install_stops_within_a_second_of_ctrl_c(colcon_install, after):
     _, env = colcon_install
@@ -217,6 +221,7 @@ def test_robot_plant_of_a_fresh_install_stops_within_a_second_of_ctrl_c(colcon_i
     assert 'compiling the numba kernels' not in out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('after', [1.0, 4.0, 8.0])
 def test_a_node_that_must_compile_says_so_and_ctrl_c_stops_it_at_once(
         colcon_install, after, tmp_path):

@@ -23,7 +23,6 @@ from launch_scripts.common.paramspec import load_yaml
 from launch_scripts.graph.scenario import load_scenario
 from launch_scripts.runners.direct import DirectGraph
 
-pytestmark = pytest.mark.slow
 
 # The planner against the robot it models (the catalogue robot, without the counterbalance and
 # link/bearing compliance the integrator does not know): its own figures. Against the richer
@@ -76,6 +75,7 @@ def runs(plan, tmp_path_factory):
     return _direct_run(), _direct_run(path)
 
 
+@pytest.mark.slow
 def test_weld_wrench_is_the_process_model_at_the_force_reference(plan):
     pr = plan.prediction
     ws = weld_samples(pr)
@@ -120,6 +120,7 @@ def test_offsets_cancel_the_predicted_in_plane_deflection_over_the_weld(plan):
     assert s['lateral_max_compensated'] < 0.1 * s['lateral_max']
 
 
+@pytest.mark.slow
 def test_prediction_matches_the_simulated_lateral_deviation_within_10_percent(plan, runs):
     (t, p, _), _ = runs
     lat_sim, lat_pred = _lateral(plan, t, p)
@@ -137,6 +138,7 @@ def test_prediction_matches_the_simulated_lateral_deviation_within_10_percent(pl
         assert err < bound
 
 
+@pytest.mark.slow
 def test_offline_compensation_cuts_the_lateral_deviation_by_90_percent_at_the_same_force(
         plan, runs):
     (t0, p0, f0), (t1, p1, f1) = runs
@@ -161,6 +163,7 @@ def test_an_already_compensated_program_is_refused(plan):
         plan_compensation(ROBOT, TP, XP, plan.document, Q0)
 
 
+@pytest.mark.slow
 def test_cli_writes_the_program_and_a_softer_robot_predicts_more_deflection(
         plan, tmp_path, capsys):
     out = tmp_path / 'c.yaml'

@@ -10,8 +10,6 @@ from launch_scripts.app.run import resolve, run_scenario
 from launch_scripts.bags.reader import read_raw
 from launch_scripts.graph.scenario import config_dir
 
-pytestmark = pytest.mark.slow
-
 
 def _messages(bag):
     out = {}
@@ -20,6 +18,7 @@ def _messages(bag):
     return out
 
 
+@pytest.mark.slow
 def test_compensated_programs_are_current(tmp_path):
     for weld in ('short_weld', 'linear_weld', 'circular_weld'):
         run = compensate_program(f'{weld}.yaml', scenario=weld, out=tmp_path / f'{weld}.yaml')
@@ -28,6 +27,7 @@ def test_compensated_programs_are_current(tmp_path):
             f'{committed.name} is stale: fsw-cell compensate {weld}.yaml -o {committed}'
 
 
+@pytest.mark.slow
 def test_the_fifth_node_gives_bit_identical_direct_and_lockstep_runs(tmp_path):
     a = run_scenario('short_weld_compensated', mode='direct', duration=8.0, out=tmp_path / 'd',
                      report=False, progress=False)
@@ -49,6 +49,7 @@ def _lateral_rms(name, overrides, out):
     return r.summary['lateral_deviation_rms'], r.summary['force_error_rms_filtered']
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('scale', [1.0, 0.7, 1.3])
 def test_compensation_cuts_the_lateral_deviation_with_the_robot_stiffness_off(tmp_path, scale):
     nominal = resolve('short_weld').build('robot_plant')[0].joint_stiffness

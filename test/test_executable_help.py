@@ -20,7 +20,6 @@ from rclpy.node import Node
 from launch_scripts.graph.description import CELL
 from launch_scripts.ros.usage import user_args, wants_help
 
-pytestmark = pytest.mark.slow
 
 BIN = Path(sys.executable).parent
 EXECUTABLES = sorted(CELL.executables())
@@ -69,6 +68,7 @@ def test_ros_arguments_are_not_a_request_for_help():
     assert not wants_help([])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('flag', ['--help', '-h'])
 @pytest.mark.parametrize('exe', EXECUTABLES)
 def test_help_prints_usage_and_starts_nothing(exe, flag, tmp_path):
@@ -93,12 +93,14 @@ def test_help_prints_usage_and_starts_nothing(exe, flag, tmp_path):
             assert topic in done.stdout
 
 
+@pytest.mark.slow
 def test_help_after_ros_arguments_still_prints_usage(tmp_path):
     done, seen = _run_watched([str(BIN / 'force_controller'), '--ros-args', '-p',
                                'use_sim_time:=true', '--', '--help'], tmp_path)
     assert done.returncode == 0 and 'usage' in done.stdout and seen == set()
 
 
+@pytest.mark.slow
 def test_a_node_given_ros_arguments_starts(tmp_path):
     """``--ros-args`` alone (a help flag among them is a parameter value, not a flag): the
     recorder starts its node under the remapped name, writes where it is told, stops on

@@ -33,7 +33,6 @@ from outside_host import OutsideHost, shm_mount_of_this_host
 import pytest
 from rclpy.node import Node
 
-pytestmark = pytest.mark.slow
 
 HERE = Path(__file__).resolve().parent
 BIN = Path(sys.executable).parent
@@ -60,6 +59,7 @@ def _listener(kind: int, address: str) -> socket.socket:
     return s
 
 
+@pytest.mark.slow
 def test_the_outside_host_reaches_only_sockets_bound_beyond_loopback(outside):
     import threading
 
@@ -167,6 +167,7 @@ def _host_env(**extra: str) -> dict[str, str]:
     return env
 
 
+@pytest.mark.slow
 def test_an_outside_participant_sees_nothing_and_reaches_nothing_by_default(
         outside, ros_context, tmp_path):
     seen, counts = _probe_from_outside(outside, ros_context, tmp_path, _host_env(), wait=10.0)
@@ -179,6 +180,7 @@ def test_an_outside_participant_sees_nothing_and_reaches_nothing_by_default(
     assert counts['published'].get('/rsi/correction', 0) == 0
 
 
+@pytest.mark.slow
 def test_an_outside_participant_joins_the_graph_with_the_network_switch_on(
         outside, ros_context, tmp_path):
     seen, counts = _probe_from_outside(outside, ros_context, tmp_path,
@@ -201,6 +203,7 @@ def _pair(outside: OutsideHost, env: dict[str, str]) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+@pytest.mark.slow
 def test_processes_of_this_host_still_exchange_their_data_over_shared_memory(outside):
     # Two processes in a namespace of their own (the traffic of its interfaces, loopback
     # included, is theirs alone), with the project's defaults: 500 messages of 32 kB arrive,
@@ -218,6 +221,7 @@ def test_processes_of_this_host_still_exchange_their_data_over_shared_memory(out
     assert udp['network_bytes'] > 16_000_000
 
 
+@pytest.mark.slow
 def test_the_rsi_sockets_and_the_foxglove_server_are_reached_only_when_asked(outside):
     """The cell's other endpoints, as the cell opens them: the force controller's RSI server at
     its default profile's address (``config/rsi/cell_force_control.xml``), the simulated KRC's

@@ -37,7 +37,6 @@ from launch_scripts.common import cdr
 from launch_scripts.common.errors import BagError
 from launch_scripts.ros.msgconv import msg_class
 
-pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -157,6 +156,7 @@ def _feed_then_kill(proc: subprocess.Popen[str], feed: Feed, seconds: float) -> 
     return k
 
 
+@pytest.mark.slow
 def test_a_sigkilled_recorder_loses_under_one_percent_and_reindex_recovers_the_rest(tmp_path):
     out = tmp_path / 'killed'
     feed = Feed(4000)

@@ -19,7 +19,6 @@ import pytest
 
 from launch_scripts.app.run import parse_replace, resolve
 
-pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / 'examples' / 'pi_force_controller'
 
@@ -38,6 +37,7 @@ def _mcap_bytes(bag):
     return (bag / 'bag.mcap').read_bytes()
 
 
+@pytest.mark.slow
 def test_a_replaced_controller_in_lockstep_is_deterministic_and_recorded(tmp_path):
     env = {'PYTHONPATH': f'{EXAMPLE}{os.pathsep}{ROOT}'}
     args = ['run', 'short_weld', '--mode', 'lockstep', '-q', '--no-report',
@@ -53,6 +53,7 @@ def test_a_replaced_controller_in_lockstep_is_deterministic_and_recorded(tmp_pat
     assert _mcap_bytes(tmp_path / 'a' / 'bag') == _mcap_bytes(tmp_path / 'b' / 'bag')
 
 
+@pytest.mark.slow
 def test_a_replacement_that_falls_silent_fails_the_run_naming_the_open_loop(tmp_path):
     # The example PI controller, silent from 10 s on: its last correction is held, and the
     # force error alone (about 80 N) is within the scenario's tolerance of 100 N.
@@ -87,6 +88,7 @@ def test_replace_refuses_what_it_cannot_do_in_one_line():
             parse_replace([item], sc, mode)
 
 
+@pytest.mark.slow
 @pytest.mark.live
 def test_a_live_run_takes_a_controller_from_another_process(tmp_path):
     # Four attempts: with a sixth process (the PI node) on two cores a run lost real time
@@ -135,6 +137,7 @@ def _live_with_pi(out):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.live
 def test_a_live_run_without_its_replacement_fails_naming_the_topics(tmp_path):
     out = tmp_path / 'run'
@@ -147,6 +150,7 @@ def test_a_live_run_without_its_replacement_fails_naming_the_topics(tmp_path):
         '/rsi/correction']
 
 
+@pytest.mark.slow
 def test_a_sweep_runs_every_point_with_the_users_controller(tmp_path):
     spec = tmp_path / 'spec.yaml'
     spec.write_text('name: pi_window\nscenario: short_weld\nduration: 9.0\nrecord: summary\n'

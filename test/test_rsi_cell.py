@@ -27,7 +27,6 @@ from launch_scripts.bags.reader import read_decoded, read_raw
 
 REPO = Path(__file__).resolve().parents[1]
 RSI = REPO / 'config' / 'rsi'
-pytestmark = pytest.mark.slow   # whole scenarios and a CLI subprocess
 
 
 def free_port() -> int:
@@ -137,6 +136,7 @@ def _km():
     return kin.kinematic_model(robot, X_FT=load_program(program_path('short_weld.yaml')).X_FT)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('frame', ['tool', 'world'])
 def test_an_absolute_rkorr_moves_the_commanded_tcp_by_it_in_the_configured_frame(tmp_path,
                                                                                  frame):
@@ -162,6 +162,7 @@ def test_an_absolute_rkorr_moves_the_commanded_tcp_by_it_in_the_configured_frame
     assert len(client.got) == 250
 
 
+@pytest.mark.slow
 def test_the_telegram_carries_the_robot_state_at_its_ipoc(tmp_path):
     cfg, _ = profile(tmp_path, 'kuka_rsi_hw_interface.xml')
     run, client = _at_rest(tmp_path, 'state', cfg, '<AK A1="0.5" A2="0" A3="0" A4="0" A5="0" '
@@ -227,6 +228,7 @@ def test_a_stop_from_the_client_is_an_rsi_fault_and_the_robot_holds(tmp_path):
 # --- a deaf peer -----------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_a_deaf_peer_ends_the_run_as_an_rsi_fault_with_exit_3_and_a_readable_bag(tmp_path):
     cfg, _ = profile(tmp_path, 'cell_force_control.xml')   # nothing listens on its port
     out = tmp_path / 'run'

@@ -11,12 +11,11 @@ from test_rsi_cell import _by_topic, _series, force_loop, profile
 from launch_scripts.app.run import run_scenario
 from launch_scripts.bags.reader import read_decoded
 
-pytestmark = pytest.mark.slow   # whole scenarios
-
 
 # --- the cell's force controller as the external system -----------------------------------------
 
 
+@pytest.mark.slow
 def test_the_force_loop_over_udp_gives_the_topic_paths_forces_and_corrections(tmp_path):
     cfg, _ = profile(tmp_path, 'cell_force_control.xml')
     topic = run_scenario('short_weld', mode='direct', duration=11.0, out=tmp_path / 'topic',
@@ -48,6 +47,7 @@ def test_the_force_loop_over_udp_gives_the_topic_paths_forces_and_corrections(tm
     assert [s['ipoc'] for s in state[:3]] == [0, 4, 8] and state[-1]['delay'] == 0
 
 
+@pytest.mark.slow
 def test_two_lockstep_runs_over_udp_give_identical_bags_equal_to_the_direct_run(tmp_path):
     cfg, _ = profile(tmp_path, 'cell_force_control.xml')
     runs = [run_scenario('short_weld', mode=mode, duration=2.0, overrides=force_loop(cfg),

@@ -22,8 +22,6 @@ from fsw_robot_sim import kinematics as kin
 from launch_scripts.app.run import run_scenario
 from launch_scripts.bags.reader import read_decoded
 
-pytestmark = pytest.mark.slow   # whole scenarios against a client process
-
 
 def _bound(port: int) -> bool:
     """Whether something holds UDP ``127.0.0.1:port`` (RSIPI's socket)."""
@@ -58,6 +56,7 @@ def _overrides(cfg) -> list[str]:
         'trajectory_generator.rsi.precision:=4']
 
 
+@pytest.mark.slow
 def test_rsipi_commands_an_absolute_rkorr_the_tcp_moves_by_it_and_rist_is_the_measured_pose(
         tmp_path):
     cfg, port = profile(tmp_path, 'rsipi_basic.xml')
@@ -107,6 +106,7 @@ def test_rsipi_commands_an_absolute_rkorr_the_tcp_moves_by_it_and_rist_is_the_me
     assert max(z) - z[0] > 0.5
 
 
+@pytest.mark.slow
 def test_rsipi_stopping_makes_the_cell_stop_with_the_rsi_timeout_fault(tmp_path):
     cfg, port = profile(tmp_path, 'rsipi_basic.xml')
     api = _rsipi(cfg, port)

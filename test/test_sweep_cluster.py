@@ -26,7 +26,6 @@ from launch_scripts.app import sweep_expand, sweep_spec
 from launch_scripts.app.sweep_dask import run_sweep, start_client
 from launch_scripts.app.sweep_results import read_results, TIMING_COLUMNS
 
-pytestmark = pytest.mark.slow
 
 BIN = Path(sys.executable).parent
 SPEC = {
@@ -120,6 +119,7 @@ def _sweep(tmp_path: Path, out: str, *args: str) -> list[dict[str, str]]:
     return read_results(tmp_path / out / 'results.csv')
 
 
+@pytest.mark.slow
 def test_sweep_on_a_cluster_by_address_equals_the_sweep_on_the_local_cluster(tmp_path,
                                                                              cluster):
     remote = _sweep(tmp_path, 'remote', '--scheduler', cluster)

@@ -31,7 +31,6 @@ import yaml
 from launch_scripts.app import sweep_expand, sweep_folders, sweep_results, sweep_spec
 from launch_scripts.app.sweep_dask import run_sweep, start_client
 
-pytestmark = pytest.mark.slow
 
 BIN = Path(sys.executable).parent
 METRICS = ['sim_time', 'messages_published', 'duration']
@@ -43,6 +42,7 @@ def _write(tmp_path: Path, doc: dict) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_a_row_with_its_error_and_the_others_are_complete(tmp_path):
     # k_d = 8 MN/m is inside the parameter's own range [1e5, 1e8] but above k_d_hi = 7 MN/m:
     # valid alone, refused by the loop model's box check when the controller is built.
@@ -74,6 +74,7 @@ def _rows(path: Path) -> list[dict[str, str]]:
     return sweep_results.read_results(path) if path.exists() else []
 
 
+@pytest.mark.slow
 def test_sigint_keeps_every_finished_run_and_stops_the_cluster(tmp_path):
     total = 16
     spec = _write(tmp_path, {
@@ -185,6 +186,7 @@ def _wait(what, timeout: float = 120.0):
     raise AssertionError(f'timed out waiting for {what}')
 
 
+@pytest.mark.slow
 def test_lost_workers_retry_a_run_then_stop_the_sweep_with_one_line(tmp_path):
     total = 8
     spec = _write(tmp_path, {

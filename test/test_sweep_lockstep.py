@@ -10,13 +10,12 @@ import pytest
 from launch_scripts.app import sweep_expand, sweep_spec
 from launch_scripts.app.sweep_dask import run_sweep, start_client
 
-pytestmark = pytest.mark.slow
-
 
 def _ros_env() -> tuple[str | None, str | None]:
     return os.environ.get('ROS_DOMAIN_ID'), os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
 
 
+@pytest.mark.slow
 def test_lockstep_workers_run_in_distinct_ros_domains_on_loopback(tmp_path):
     spec = sweep_spec.spec_from_mapping({
         'scenario': 'short_weld', 'duration': 1.0, 'mode': 'lockstep', 'record': 'summary',

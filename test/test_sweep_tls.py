@@ -28,7 +28,6 @@ import yaml
 from launch_scripts.app.sweep_dask import client_security, plain_scheduler_warning
 from launch_scripts.app.sweep_results import read_results
 
-pytestmark = pytest.mark.slow
 
 BIN = Path(sys.executable).parent
 SPEC = {'name': 'tls_test', 'scenario': 'short_weld', 'duration': 1.0, 'record': 'summary',
@@ -140,6 +139,7 @@ def _sweep(tmp_path: Path, out: str, *args: str, env: dict[str, str] | None = No
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_a_sweep_runs_on_a_tls_cluster_with_the_certificates(tmp_path, certs, tls_cluster):
     address, _ = tls_cluster
     done = _sweep(tmp_path, 'tls', '--scheduler', address, *_tls_args(certs, 'client'))
@@ -211,6 +211,7 @@ def _handshake_without_certificate(address: str, certs: Path) -> str:
     raise AssertionError(f'the scheduler answered a client without a certificate: {got!r}')
 
 
+@pytest.mark.slow
 def test_a_client_without_the_clusters_certificates_is_refused(tmp_path, certs, tls_cluster):
     address, _ = tls_cluster
     print('no certificates:', _refused(address))
@@ -241,6 +242,7 @@ def test_a_client_without_the_clusters_certificates_is_refused(tmp_path, certs, 
         assert not (tmp_path / out / 'results.csv').exists()
 
 
+@pytest.mark.slow
 def test_tls_options_are_checked_before_anything_starts(tmp_path, certs):
     cases = [
         (None, dict(ca_file=str(certs / 'ca.pem')),
@@ -278,6 +280,7 @@ def test_tls_options_are_checked_before_anything_starts(tmp_path, certs):
         'CA of the cluster and the certificate of this client)']
 
 
+@pytest.mark.slow
 def test_a_plain_scheduler_on_another_host_is_warned_about():
     for address in ('tcp://10.0.0.5:8786', 'tcp://cluster.example.org:8786', '10.0.0.5:8786'):
         text = plain_scheduler_warning(address)

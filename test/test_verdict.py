@@ -19,8 +19,6 @@ from launch_scripts.app.verdict import exit_code, LATE_STEP_BUDGET, verdict
 from launch_scripts.graph.scenario import config_dir
 from launch_scripts.ros import qos
 
-pytestmark = pytest.mark.slow
-
 
 def _cli(*args, timeout=240, cwd=None):
     return subprocess.run([sys.executable, '-m', 'launch_scripts.app.cli', *args],
@@ -52,6 +50,7 @@ def test_verdict_orders_failed_over_fault_over_interrupted():
     assert exit_code('fault', allow_fault=True) == 0 and exit_code('failed', allow_fault=True)
 
 
+@pytest.mark.slow
 def test_a_weld_pressed_through_the_plate_latches_a_fault_and_exits_3(tmp_path):
     # A program 1 mm deeper is refused before anything runs (test_scenario_outcomes.py); a
     # force reference of 10 kN passes that check and presses the tool through under force
@@ -73,6 +72,7 @@ def test_a_weld_pressed_through_the_plate_latches_a_fault_and_exits_3(tmp_path):
     assert again.returncode == 0 and _summary(tmp_path / 'run2')['status'] == 'fault'
 
 
+@pytest.mark.slow
 def test_an_unreachable_program_fails_the_lockstep_run_naming_the_segment(tmp_path):
     program = tmp_path / 'far.yaml'
     text = (config_dir() / 'programs' / 'short_weld.yaml').read_text()
@@ -88,6 +88,7 @@ def test_an_unreachable_program_fails_the_lockstep_run_naming_the_segment(tmp_pa
     assert out.stderr.strip().splitlines()[-1].startswith('status: failed — ')
 
 
+@pytest.mark.slow
 def test_a_plant_state_gone_nan_fails_the_run(tmp_path):
     # A rotor inertia 1e-7 of the real one: the motor side is far too stiff for the 1 ms step.
     tiny = '[' + ', '.join(['1.0e-7'] * 6) + ']'
@@ -101,6 +102,7 @@ def test_a_plant_state_gone_nan_fails_the_run(tmp_path):
     assert s['sim_time'] < 0.1
 
 
+@pytest.mark.slow
 def test_a_second_graph_in_the_domain_is_refused_naming_the_domain(tmp_path):
     ctx = Context()
     rclpy.init(context=ctx)
@@ -130,6 +132,7 @@ def test_a_second_graph_in_the_domain_is_refused_naming_the_domain(tmp_path):
         assert any(r.startswith(why) for r in summary['reasons']), summary['reasons']
 
 
+@pytest.mark.slow
 def test_a_graph_the_start_check_missed_fails_the_lockstep_run_at_its_end(
         tmp_path, monkeypatch):
     from launch_scripts.app.run import run_scenario
@@ -155,6 +158,7 @@ def test_a_graph_the_start_check_missed_fails_the_lockstep_run_at_its_end(
     assert exit_code(r.summary['status']) == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('args,text', [
     (['run', 'no_such_scenario'], "fsw-cell run: error: no scenario 'no_such_scenario'"),
     (['run', 'short_weld', '-p', 'force_controller.force_limit:=7e3', '--mode', 'direct',
@@ -247,6 +251,7 @@ def test_each_loop_rule_fails_a_run_alone_and_names_what_went_wrong():
         'tolerance of 100 N']
 
 
+@pytest.mark.slow
 def test_a_controller_that_drops_its_force_samples_fails_the_run_naming_the_loop(tmp_path):
     # Every F/T sample beyond sensor_force_max: the controller never closes the loop.
     # The catalogue robot, where the nominal program presses with about the reference.
@@ -264,6 +269,7 @@ def test_a_controller_that_drops_its_force_samples_fails_the_run_naming_the_loop
     assert _summary(tmp_path / 'run')['force_error_rms_filtered'] < 100.0
 
 
+@pytest.mark.slow
 def test_a_force_error_beyond_the_scenario_tolerance_is_a_fault(tmp_path):
     sc = tmp_path / 'tight.yaml'
     sc.write_text((config_dir() / 'scenarios' / 'short_weld.yaml').read_text()
