@@ -20,14 +20,6 @@
   maxInitialPeersRange: participants of this host are found by unicast to 127.0.0.1 on the
   ports of participant ids 0..31 (rmw_fastrtps's own LOCALHOST value; the live graph is about
   ten processes).
-
-  heartbeatPeriod (every data writer, default profile): 0.1 s instead of Fast DDS's 3 s. A
-  reliable writer learns that its readers have a sample only from their answer to its next
-  heartbeat, so a node that waits at its exit until its last messages are acknowledged
-  (launch_scripts.ros.node.run_node, up to 2 s) waited out the whole bound: a live run's
-  nodes took 2.0 s to exit after SIGINT, 0.05 s with this period. A sample lost on its way is
-  resent after the same heartbeat. The ROS QoS of each topic (reliability, durability,
-  history, depth) is still what the graph description gives.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <transport_descriptors>
@@ -50,12 +42,4 @@
       <useBuiltinTransports>false</useBuiltinTransports>
     </rtps>
   </participant>
-  <data_writer profile_name="fsw_cell_writer" is_default_profile="true">
-    <times>
-      <heartbeatPeriod>
-        <sec>0</sec>
-        <nanosec>100000000</nanosec>
-      </heartbeatPeriod>
-    </times>
-  </data_writer>
 </profiles>
