@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 import signal
@@ -10,7 +11,7 @@ import sys
 import time
 
 from conftest import node_kwargs
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
@@ -18,6 +19,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 import yaml
 
@@ -152,3 +154,81 @@ def test_sigint_leaves_a_readable_bag_with_every_message_received(tmp_path):
         rclpy.try_shutdown(context=ctx)
     msgs = read_decoded(out)
     assert [m.data for _, m in msgs['/fsw/plunge_depth']] == [float(k) for k in range(500)]
+
+
+_STREAMS = {'/joint_command': JointState, '/joint_states': JointState, '/motor_states': JointState,
+            '/tcp_pose': PoseStamped, '/tcp_pose_nominal': PoseStamped,
+            '/tcp_pose_programmed': PoseStamped, '/fsw/wrench': WrenchStamped,
+            '/ft_sensor/wrench': WrenchStamped, '/fsw/plunge_depth': Float64,
+            '/fsw/plunge_depth_nominal': Float64}
+
+
+def _record_with_a_stop(out: Path, ticks: int = 300, stop: float = 0.3
+                        ) -> dict[str, dict[str, int]]:
+    """Counts recorded by two ``bag_recorder`` processes, /clock subscribed best effort by one
+    and reliably by the other, both stopped (SIGSTOP) for ``stop`` s while a reliable /clock
+    (robot_plant's QoS) and ten streams were published every 4 ms: more messages than the
+    transport of a process that reads nothing can hold."""
+    procs = {r: subprocess.Popen(
+        [sys.executable, '-m', 'launch_scripts.ros.nodes.recorder_node', '--ros-args', '-p',
+         f'output:={out / r}', '-p', f'topics:={json.dumps(["/clock", *_STREAMS])}', '-p',
+         f'clock_reliability:={r}'], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        for r in ('best_effort', 'reliable')}
+    ctx = Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('starver', context=ctx)
+    clock = node.create_publisher(Clock, '/clock', qos.SENSOR)
+    pubs = [(node.create_publisher(kind, topic, qos.SENSOR), kind())
+            for topic, kind in _STREAMS.items()]
+    every = [clock] + [p for p, _ in pubs]
+    stopped = False
+
+    def signal_all(sig):
+        for proc in procs.values():
+            os.kill(proc.pid, sig)
+    try:
+        deadline = time.monotonic() + 30.0
+        while any(p.get_subscription_count() < 2 for p in every):
+            assert time.monotonic() < deadline and all(
+                p.poll() is None for p in procs.values()), 'the recorders never subscribed'
+            time.sleep(0.02)  # polling other processes' discovery, not synchronising data
+        time.sleep(0.5)  # the readers' side of the matches
+        for k in range(1, ticks + 1):
+            clock.publish(Clock(clock=ns_to_msg(k * 4_000_000)))
+            for pub, msg in pubs:
+                pub.publish(msg)
+            if k == ticks // 4:
+                signal_all(signal.SIGSTOP)
+                stopped, until = True, time.monotonic() + stop
+            elif stopped and time.monotonic() > until:
+                signal_all(signal.SIGCONT)
+                stopped = False
+            time.sleep(0.004)
+        for pub in every:
+            assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10.0))
+        time.sleep(0.5)  # best effort: nothing to wait for but the transport
+        signal_all(signal.SIGINT)
+        for proc in procs.values():
+            assert proc.wait(timeout=10.0) == 0, proc.stdout.read()
+    finally:
+        if stopped:
+            signal_all(signal.SIGCONT)
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    return {r: {t.name: t.count for t in bag_info(out / r).topics} for r in procs}
+
+
+@pytest.mark.slow
+def test_a_starved_recorder_keeps_every_clock_tick_when_it_subscribes_reliably(tmp_path):
+    """A recorder process that got no CPU for a while (a loaded host: CI lost 53 /clock
+    messages of a live run) finds its transport overflowed: reliable streams are sent again,
+    a best-effort /clock is not. The live runner's recorder subscribes /clock reliably."""
+    ticks = 300
+    got = _record_with_a_stop(tmp_path, ticks)
+    # The stop overflowed the transport: what the best-effort reader shows (else this test
+    # would show nothing about the reliable one).
+    assert got['best_effort']['/clock'] < ticks, got
+    assert got['reliable'] == dict.fromkeys(['/clock', *_STREAMS], ticks), got

@@ -26,3 +26,12 @@ class RecorderParams:
                                      "reports it is ready (a file in the live runner's counts "
                                      "folder); '' = no report",
                                      source='[est: no message published before it is matched]')
+    clock_reliability: str = param('best_effort', unit='', choices=('best_effort', 'reliable'),
+                                   desc='QoS reliability of the /clock subscription: '
+                                   "'best_effort' matches every publisher (ros2 bag play "
+                                   "--clock, bag_player); 'reliable' matches only a reliable "
+                                   'one (robot_plant) and gets every tick back that the '
+                                   'transport dropped while this process was starved',
+                                   source='[est: live runs of the cell use reliable; a best-'
+                                   'effort reader of a loaded host lost 53 /clock messages in '
+                                   'CI]')

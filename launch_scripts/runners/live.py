@@ -165,7 +165,10 @@ def _run_live(sc: Scenario, folder: Path, *, progress: bool, real_time_factor: f
         writers = [f'{t}={graph.writers(t, replace)}' for t in topics_of(graph)]
         start('bag_recorder', 'bag_recorder', ['-p', f'output:={folder / "bag"}', '-p',
                                                f'topics:={json.dumps(list(topics_of(graph)))}',
-                                               '-p', f'writers:={json.dumps(writers)}']
+                                               '-p', f'writers:={json.dumps(writers)}',
+                                               # robot_plant's /clock is reliable: a tick this
+                                               # process's transport dropped is sent again.
+                                               '-p', 'clock_reliability:=reliable']
               + [x for p in recorder_params for x in ('-p', p)])
         for spec in others:
             # RSI Ethernet in live runs: real deadlines of one RSI cycle (rsi.live).

@@ -2,8 +2,8 @@
 
 Subscriptions (raw=True, so the stored bytes are exactly those published):
     every topic of the graph description (or the ``topics`` parameter), each with the QoS
-    its publisher offers (reliable depth 1000 for streams, transient-local for events, best-effort
-    for /clock).
+    its publisher offers (reliable depth 1000 for streams, transient-local for events; /clock
+    best effort, or reliable with ``clock_reliability:=reliable``, as the live runner asks).
 
 Timestamps: the message's own stamp (header or Clock time, sim time) for stamped types; for the
 others the recorder's sim-time clock at receipt. SIGINT/SIGTERM close the bag properly: every
@@ -42,11 +42,14 @@ from launch_scripts.ros.params import declare_params, topic_counts
 _STREAM = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 _SUB_QOS = {'sensor': _STREAM, 'event': qos.EVENT_SUB, 'clock': qos.CLOCK}
-# /clock is subscribed best effort, so that both a reliable publisher (robot_plant) and a
-# best-effort one (bag_player --clock, ros2 bag play) match; deep enough to drop nothing.
-_CLOCK_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                        reliability=ReliabilityPolicy.BEST_EFFORT,
-                        durability=DurabilityPolicy.VOLATILE)
+# /clock is subscribed best effort by default, so that both a reliable publisher (robot_plant)
+# and a best-effort one (bag_player --clock, ros2 bag play) match; deep enough to drop nothing
+# the transport delivered. Reliable on request: what a starved process's transport dropped is
+# then sent again (the live runner's recorder, whose /clock publisher is robot_plant).
+_CLOCK_SUB = {r: QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                            reliability=getattr(ReliabilityPolicy, r.upper()),
+                            durability=DurabilityPolicy.VOLATILE)
+              for r in ('best_effort', 'reliable')}
 
 
 class BagRecorderNode(CountingNode):
@@ -79,7 +82,8 @@ class BagRecorderNode(CountingNode):
             msgtype, kind = catalogue[topic]
             subs[topic] = self.create_subscription(
                 msg_class(msgtype), topic, self._callback(topic, msgtype in STAMPED_TYPES),
-                _CLOCK_SUB if graph.topic(topic).sub_qos == 'clock' else _SUB_QOS[kind],
+                (_CLOCK_SUB[self.params.clock_reliability]
+                 if graph.topic(topic).sub_qos == 'clock' else _SUB_QOS[kind]),
                 raw=True)
         self.get_logger().info(f'recording {len(wanted)} topics to {self.output}')
         need = topic_counts(self.params.writers)
