@@ -87,6 +87,8 @@ class ComplianceModel:
         Tool pose in the sensor frame (rotation, origin [m]).
     q_min, q_max : ndarray (6,)
         Joint limits [rad] (inputs are checked against them).
+    q_lo, q_hi : ndarray (6,)
+        The limits with the 1e-6 rad slack of :func:`check_q` [rad].
     C_id : ndarray (3, 3)
         Identified compliance beyond the joints [m/N, tool frame] (:class:`IdentifiedModel`).
     s_id : ndarray (3,)
@@ -104,6 +106,8 @@ class ComplianceModel:
     q_max: Array
     C_id: Array
     s_id: Array
+    q_lo: Array
+    q_hi: Array
 
 
 @lru_cache(maxsize=8)
@@ -128,7 +132,9 @@ def compliance_model(robot: RobotParams, identified: IdentifiedModel = Identifie
                            p_ST=X_ST[:3, 3].copy(), q_min=np.array(robot.q_min),
                            q_max=np.array(robot.q_max),
                            C_id=np.array(identified.identified_compliance_T).reshape(3, 3),
-                           s_id=np.array(identified.identified_sag_T))
+                           s_id=np.array(identified.identified_sag_T),
+                           q_lo=np.array(robot.q_min) - 1e-6,
+                           q_hi=np.array(robot.q_max) + 1e-6)
 
 
 def check_q(cm: ComplianceModel, q: Any, name: str = 'q') -> Array:
@@ -143,7 +149,7 @@ def check_q(cm: ComplianceModel, q: Any, name: str = 'q') -> Array:
     if arr.shape != (6,) or not math.isfinite(float(arr.sum())):
         raise ValueError(f'{name} = {np.asarray(q).tolist()} must be 6 finite joint positions '
                          '[rad]')
-    if np.any(arr < cm.q_min - 1e-6) or np.any(arr > cm.q_max + 1e-6):
+    if (arr < cm.q_lo).any() or (arr > cm.q_hi).any():
         raise ValueError(f'{name} = {arr.tolist()} is outside the joint limits '
                          f'[{cm.q_min.tolist()}, {cm.q_max.tolist()}] rad')
     return arr
@@ -157,9 +163,12 @@ def _wrench(F: Any, name: str) -> Array:
     return arr
 
 
-def tool_pose(cm: ComplianceModel, q: Array) -> tuple[Array, Array]:
-    """Rigid FK of the TCP: ``(p_WT (3,), R_WT (3, 3))`` of joint positions ``q`` [rad]."""
-    q = check_q(cm, q)
+def tool_pose(cm: ComplianceModel, q: Array, *, checked: bool = False
+              ) -> tuple[Array, Array]:
+    """Rigid FK of the TCP: ``(p_WT (3,), R_WT (3, 3))`` of joint positions ``q`` [rad]
+    (``checked``: ``q`` is what :func:`check_q` returned already)."""
+    if not checked:
+        q = check_q(cm, q)
     pin.forwardKinematics(cm.model, cm.data, q)
     X = pin.updateFramePlacement(cm.model, cm.data, cm.tool_id)
     return np.array(X.translation), np.array(X.rotation)
@@ -322,9 +331,17 @@ def tool_wrench_from_sensor(cm: ComplianceModel, F_S_S: Any) -> Array:
     ``W_ST``); bias and noise stay in.
     """
     F = _wrench(F_S_S, 'F_S_S')
-    f, m = F[:3], F[3:]
+    f = F[:3]
+    p = cm.p_ST
+    # m_S − p_ST × f_S, the cross product written out (numpy's cross costs more than the
+    # rest of this function for one 3-vector; the same products and differences).
+    m = np.array((F[3] - (p[1] * f[2] - p[2] * f[1]), F[4] - (p[2] * f[0] - p[0] * f[2]),
+                  F[5] - (p[0] * f[1] - p[1] * f[0])))
     Rt = cm.R_ST.T
-    return np.concatenate((Rt @ f, Rt @ (m - np.cross(cm.p_ST, f))))
+    out = np.empty(6)
+    out[:3] = Rt @ f
+    out[3:] = Rt @ m
+    return out
 
 
 def wrench_to_world(R_WT: Array, F_T_T: Array) -> Array:

@@ -200,7 +200,8 @@ def _finite(value: Any, name: str, n: int, unit: str) -> Array:
 def _checked_wrench(params: CompensatorParams, F_S_S: Any) -> Array:
     """The F/T wrench as 6 finite values within ``force_max`` / ``torque_max``."""
     F = _finite(F_S_S, 'F_S_S', 6, 'N, N*m')
-    f, m = float(np.linalg.norm(F[:3])), float(np.linalg.norm(F[3:]))
+    f = math.sqrt(float(F[:3] @ F[:3]))
+    m = math.sqrt(float(F[3:] @ F[3:]))
     if f > params.force_max:
         raise ValueError(f'F_S_S force {f:.6g} N exceeds force_max = {params.force_max:g} N')
     if m > params.torque_max:
@@ -241,8 +242,8 @@ def estimate_deflection(params: CompensatorParams, cm: ComplianceModel, *,
     if dq > params.joint_deflection_max:
         raise ValueError(f'|q - q_motor| = {dq:.6g} rad exceeds joint_deflection_max = '
                          f'{params.joint_deflection_max:g} rad')
-    p_l, _ = tool_pose(cm, ql)
-    p_m, R = tool_pose(cm, theta)
+    p_l, _ = tool_pose(cm, ql, checked=True)
+    p_m, R = tool_pose(cm, theta, checked=True)
     out = R.T @ (p_l - p_m)
     if extra:
         # The joints are measured; what identification found beyond them comes from the

@@ -18,6 +18,7 @@ and counted; the compensator then holds, and zeroes after ``hold_time``.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,8 @@ class DeflectionBlock(Block):
     def __init__(self, robot: RobotParams, params: CompensatorParams) -> None:
         super().__init__()
         self.robot, self.params = robot, params
+        self._q_lo = np.array(robot.q_min) - _Q_SLACK
+        self._q_hi = np.array(robot.q_max) + _Q_SLACK
         self.state = compensator_init(robot, params)
         self.last_ns: int | None = None
         self._now: dict[str, dict[int, Any]] = {'ft_wrench': {}, 'joint_states': {},
@@ -61,11 +64,11 @@ class DeflectionBlock(Block):
             return self._try(ns)
         if port == 'tcp_pose_programmed':
             p, quat = value
-            if not (np.all(np.isfinite(p)) and np.all(np.isfinite(quat))):
+            if not (np.isfinite(p).all() and np.isfinite(quat).all()):
                 self.drop('nan', f'tcp_pose_programmed: {p.tolist()} {quat.tolist()} not finite')
                 return []
-            if float(np.linalg.norm(p)) > _POSITION_MAX or abs(
-                    float(np.linalg.norm(quat)) - 1.0) > 1e-6:
+            if float(p @ p) > _POSITION_MAX ** 2 or abs(
+                    math.sqrt(float(quat @ quat)) - 1.0) > 1e-6:
                 self.drop('range', f'tcp_pose_programmed: |p| {np.linalg.norm(p):.4g} m (at '
                           f'most {_POSITION_MAX} m), |quat| {np.linalg.norm(quat):.9g} (1)')
                 return []
@@ -82,7 +85,7 @@ class DeflectionBlock(Block):
 
     def _refused(self, port: str, v: Any) -> tuple[str, str] | None:
         """(reason, text) when a trigger input is not a sample of the real robot."""
-        if v.shape != (6,) or not np.all(np.isfinite(v)):
+        if v.shape != (6,) or not np.isfinite(v).all():
             return 'nan', f'{port}: {v.tolist()} must be 6 finite values'
         if port == 'ft_wrench':
             if float(np.abs(v[:3]).max()) > self.params.force_max or float(
@@ -90,8 +93,7 @@ class DeflectionBlock(Block):
                 return 'range', (f'ft_wrench: {v.tolist()} beyond force_max '
                                  f'{self.params.force_max:g} N / torque_max '
                                  f'{self.params.torque_max:g} N*m')
-        elif (np.any(v < np.array(self.robot.q_min) - _Q_SLACK)
-              or np.any(v > np.array(self.robot.q_max) + _Q_SLACK)):
+        elif (v < self._q_lo).any() or (v > self._q_hi).any():
             return 'range', f'{port}: {v.tolist()} beyond the joint limits by > {_Q_SLACK} rad'
         return None
 
