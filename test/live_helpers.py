@@ -64,3 +64,24 @@ def on_time(run: Callable[[int], T], reasons: Callable[[T], Sequence[str]],
             return result
         print(f'\nattempt {attempt + 1} did not hold real time or faulted: {list(why)}')
     return result
+
+
+def node_processes(parent: int, name: str | None = None) -> list[int]:
+    """PIDs of the node processes of the ``fsw-cell`` process ``parent``: its children named
+    ``name`` (any node of the graph or the recorder when None), by the process name ``pgrep``
+    and ``top`` show (an exec'ed executable's file name, the name a forked node gives itself;
+    15 characters at most)."""
+    names = [name] if name else ['robot_plant', 'trajectory_generator', 'fsw_process',
+                                 'force_controller', 'deflection_compensator', 'bag_recorder']
+    out = subprocess.run(['pgrep', '-P', str(parent), '-x', '|'.join(n[:15] for n in names)],
+                         capture_output=True, text=True)
+    return [int(p) for p in out.stdout.split()]
+
+
+def alive(pid: int) -> bool:
+    """The process ``pid`` exists and is no zombie."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().split()[2] != 'Z'
+    except OSError:
+        return False

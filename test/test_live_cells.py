@@ -3,7 +3,8 @@
 A second run in the domain of a run that is still starting is refused (whichever of the two
 is second); a graph that joins the domain during a live run (from where this host's claim on
 the domain cannot see it, as another host would) fails that run; a SIGKILLed run's counts
-folder and Fast DDS shared-memory files are removed by the next start.
+folder and Fast DDS shared-memory files are removed by the next start, and its node processes
+die with it.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import subprocess
 import sys
 import time
 
-from live_helpers import lost_real_time
+from live_helpers import alive, lost_real_time, node_processes
 import pytest
 
 from launch_scripts.ros.leftovers import clean_leftovers, COUNTS_PREFIX, SHM_MIN_AGE
@@ -120,12 +121,21 @@ def _zombies(shm=Path('/dev/shm')):
     return out
 
 
-def test_what_a_sigkilled_cell_leaves_is_removed_by_the_next_start(tmp_path):
+def test_a_sigkilled_cell_takes_its_nodes_along_and_the_next_start_removes_its_files(
+        tmp_path):
     out = tmp_path / 'run'
     proc = _start(out, '--mode', 'live', '--duration', '20')
     _wait_for(lambda: _sim_end(out) > 1.0, 120, 'the run never ran')
+    nodes = node_processes(proc.pid)
+    assert len(nodes) >= 5, nodes   # the four nodes of short_weld and the recorder
     proc.kill()
     proc.wait(timeout=10)
+    deadline = time.monotonic() + 5.0
+    left_alive = nodes
+    while left_alive and time.monotonic() < deadline:
+        time.sleep(0.1)  # polling the process table
+        left_alive = [p for p in nodes if alive(p)]
+    assert not left_alive, f'{len(left_alive)} node processes outlived fsw-cell by 5 s'
     tmp = Path(os.environ.get('TMPDIR', '/tmp'))
     left = list(tmp.glob(f'{COUNTS_PREFIX}{proc.pid}_*'))
     assert left, 'the killed runner left no counts folder (nothing to test)'

@@ -1,5 +1,6 @@
-"""Live runs that go wrong: a recorder killed with SIGKILL, a killed ``fsw-cell``, a loaded
-machine. Every case runs the real executables, one process per node."""
+"""Live runs that go wrong: a recorder killed with SIGKILL, a stalled node, a loaded machine
+(a killed ``fsw-cell``: test_live_cells.py). Every case runs the real executables, one process
+per node."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import subprocess
 import sys
 import time
 
+from live_helpers import alive, node_processes
 import numpy as np
 import pytest
 import yaml
@@ -20,18 +22,6 @@ from launch_scripts.bags.reader import bag_info, read_decoded
 from launch_scripts.bags.reindex import reindex
 
 pytestmark = [pytest.mark.slow, pytest.mark.live]
-
-
-def _node_processes(parent, name=None):
-    """PIDs of the node processes of the ``fsw-cell`` process ``parent``: its children named
-    ``name`` (any node of the graph or the recorder when None), by the process name ``pgrep``
-    and ``top`` show (an exec'ed executable's file name, the name a forked node gives itself;
-    15 characters at most)."""
-    names = [name] if name else ['robot_plant', 'trajectory_generator', 'fsw_process',
-                                 'force_controller', 'deflection_compensator', 'bag_recorder']
-    out = subprocess.run(['pgrep', '-P', str(parent), '-x', '|'.join(n[:15] for n in names)],
-                         capture_output=True, text=True)
-    return [int(p) for p in out.stdout.split()]
 
 
 def _start(args, out):
@@ -58,7 +48,7 @@ def test_a_sigkilled_recorder_leaves_a_bag_that_reindex_recovers(tmp_path):
     meta = out / 'bag' / 'metadata.yaml'
     _wait_for(meta.exists, 120, 'the recorder never opened its bag')
     rec = []
-    _wait_for(lambda: rec.extend(_node_processes(proc.pid, 'bag_recorder')) or rec, 30,
+    _wait_for(lambda: rec.extend(node_processes(proc.pid, 'bag_recorder')) or rec, 30,
               'no recorder process')
 
     _wait_for(lambda: _sim_end(out) >= 2.99, 120, 'the run never reached 3 s')
@@ -92,33 +82,6 @@ def _sim_end(out):
                 + info['duration']['nanoseconds']) * 1e-9
     except (OSError, KeyError, TypeError, yaml.YAMLError):
         return 0.0
-
-
-def test_no_node_process_outlives_a_sigkilled_fsw_cell(tmp_path):
-    out = tmp_path / 'run'
-    proc = _start(['short_weld', '--mode', 'live', '--no-report'], out)
-    meta = out / 'bag' / 'metadata.yaml'
-    _wait_for(meta.exists, 120, 'the run never started')
-    _wait_for(lambda: len(_node_processes(proc.pid)) >= 5, 60,
-              'the node processes never started')
-    time.sleep(2.0)  # the graph runs
-    nodes = _node_processes(proc.pid)
-    proc.kill()
-    proc.wait(timeout=10)
-    deadline = time.monotonic() + 5.0
-    alive = nodes
-    while alive and time.monotonic() < deadline:
-        time.sleep(0.1)
-        alive = [p for p in nodes if _alive(p)]
-    assert not alive, f'{len(alive)} node processes outlived fsw-cell by 5 s'
-
-
-def _alive(pid):
-    try:
-        with open(f'/proc/{pid}/stat') as f:
-            return f.read().split()[2] != 'Z'
-    except OSError:
-        return False
 
 
 def _burn(seconds):
@@ -166,7 +129,7 @@ def test_a_node_that_stalls_half_a_second_fails_the_live_run_naming_it(tmp_path,
     out = tmp_path / 'run'
     proc = _start(['short_weld', '--mode', 'live', '--duration', '4', '--no-report'], out)
     _wait_for(lambda: _sim_end(out) >= 2.0, 120, 'the run never reached 2 s')
-    pids = [p for p in _node_processes(proc.pid, node) if _alive(p)]
+    pids = [p for p in node_processes(proc.pid, node) if alive(p)]
     assert len(pids) == 1, pids
     os.kill(pids[0], signal.SIGSTOP)
     time.sleep(0.5)
