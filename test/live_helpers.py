@@ -39,14 +39,14 @@ def cli_run(scenario: str, out: Path, *args: str, timeout: float = 600.0) -> Cli
 
 #: The verdict's reasons that say a live run did not hold real time
 #: (``launch_scripts.app.verdict``: the share of late steps, and of late time).
-REAL_TIME_REASONS = ('late plant steps:', ': late by ')
+REAL_TIME_REASONS = ('late plant steps:', ': late by ', ': inputs late: ')
 
 
 def lost_real_time(reasons: Sequence[str]) -> bool:
     """The verdict says the run did not hold real time (among other reasons, maybe: a run
     that was late is not conclusive about what followed from being late)."""
     return any(r.startswith(REAL_TIME_REASONS[0]) or REAL_TIME_REASONS[1] in r
-               for r in reasons)
+               or REAL_TIME_REASONS[2] in r for r in reasons)
 
 
 def on_time(run: Callable[[int], T], reasons: Callable[[T], Sequence[str]],

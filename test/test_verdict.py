@@ -15,7 +15,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from fsw_robot_sim.structure import catalogue_overrides
-from launch_scripts.app.verdict import exit_code, LATE_STEP_BUDGET, verdict
+from launch_scripts.app.verdict import exit_code, HELD_INPUT_BUDGET, LATE_STEP_BUDGET, verdict
 from launch_scripts.graph.scenario import config_dir
 from launch_scripts.ros import qos
 
@@ -48,6 +48,26 @@ def test_verdict_orders_failed_over_fault_over_interrupted():
     assert status == 'failed' and 'late plant steps: 2.00 %' in why[0]
     assert [exit_code(s) for s in ('ok', 'fault', 'interrupted', 'failed')] == [0, 3, 130, 1]
     assert exit_code('fault', allow_fault=True) == 0 and exit_code('failed', allow_fault=True)
+
+
+def test_a_live_plant_that_held_its_inputs_too_often_fails_the_run_naming_the_input():
+    none = dict(interrupted=False, lost={}, node_errors={}, node_faults={})
+    within = int(HELD_INPUT_BUDGET * 2000)
+
+    def plant(command, wrench):
+        return {'robot_plant': {'paced_steps': 2000, 'paced_wall_us': 8_000_000,
+                                'stale_command_steps': command, 'stale_wrench_steps': wrench}}
+    assert verdict(node_stats=plant(within, within), live=True, **none) == ('ok', [])
+    status, why = verdict(node_stats=plant(3, within + 1), live=True, **none)
+    assert status == 'failed' and why == [
+        f'robot_plant: inputs late: the wrench held from an earlier cycle in {within + 1} of '
+        f'2000 steps ({100 * (within + 1) / 2000:.1f} %, budget 5 %): the live loop ran with an '
+        'extra cycle of delay']
+    status, why = verdict(node_stats=plant(480, 505), live=True, **none)
+    assert [w.split(' held')[0] for w in why] == ['robot_plant: inputs late: the command',
+                                                  'robot_plant: inputs late: the wrench']
+    # Direct and lockstep runs pace nothing: the rule is of live runs.
+    assert verdict(node_stats=plant(480, 505), live=False, **none) == ('ok', [])
 
 
 @pytest.mark.slow

@@ -13,7 +13,9 @@ and returns the status and one line per reason, with the sim time where there is
   :data:`LOOP_OPEN_BUDGET` of that time; a controller of another process, ``--replace``: the
   trajectory generator went without a fresh correction for more than that), a node of a
   live run stalled (no output, or a plant step late, for more than :data:`STALL_PERIODS`
-  exchange periods);
+  exchange periods), or the plant of a live run integrated more than
+  :data:`HELD_INPUT_BUDGET` of its steps with an input held from an earlier cycle (its producer
+  answered late: the loop ran with an extra cycle of delay);
 - ``fault``: the process or the controller latched a fault (plunge through, force limit: the
   cell retracted as it should, but the weld is not good), or the filtered force error under
   force control exceeded the scenario's tolerance;
@@ -42,6 +44,13 @@ LOOP_OPEN_BUDGET = 0.01
 #: A node that publishes nothing for more than this many exchange periods of wall time while
 #: the graph runs has stalled (live runs; the plant: a step this late).
 STALL_PERIODS = 25
+#: Live runs: largest share of the plant's paced steps integrated with one input (the joint
+#: command, the process wrench) held from an earlier cycle [est: 8 s of short_weld on this
+#: 2-core machine held the wrench in 0-13 of 2 000 steps idle, the axial force within 173 N of
+#: the direct run's; beside one CPU-burning process in 142-197 (7-10 %), 229-415 N off; beside
+#: two in 440-505, up to 888 N off. A wrench held a cycle too long in the stiff contact loop is
+#: what grows into the force spikes of loaded live runs].
+HELD_INPUT_BUDGET = 0.05
 
 
 def _loop(stats: Mapping[str, Mapping[str, int]]) -> list[str]:
@@ -93,7 +102,8 @@ def _drops(stats: Mapping[str, Mapping[str, int]]) -> list[str]:
 
 def _stalls(stats: Mapping[str, Mapping[str, int]], period: float) -> list[str]:
     """Live runs: nodes without output, or a plant step late, for more than
-    :data:`STALL_PERIODS` exchange periods; late time beyond :data:`LATE_STEP_BUDGET`."""
+    :data:`STALL_PERIODS` exchange periods; late time beyond :data:`LATE_STEP_BUDGET`; held
+    inputs beyond :data:`HELD_INPUT_BUDGET`."""
     limit_us = STALL_PERIODS * period * 1e6
     out = []
     for node, s in sorted(stats.items()):
@@ -112,6 +122,15 @@ def _stalls(stats: Mapping[str, Mapping[str, int]], period: float) -> list[str]:
             out.append(f'{node}: late by {s["late_us"] * 1e-3:.0f} ms in all, '
                        f'{100 * s["late_us"] / wall:.2f} % of the paced wall time (budget '
                        f'{100 * LATE_STEP_BUDGET:.1f} %)')
+        steps = s.get('paced_steps', 0)
+        for key, held in sorted(s.items()):
+            if not (key.startswith('stale_') and key.endswith('_steps')) or not steps:
+                continue
+            if held > HELD_INPUT_BUDGET * steps:
+                out.append(f'{node}: inputs late: the {key[6:-6]} held from an earlier cycle '
+                           f'in {held} of {steps} steps ({100 * held / steps:.1f} %, budget '
+                           f'{100 * HELD_INPUT_BUDGET:.0f} %): the live loop ran with an '
+                           'extra cycle of delay')
     return out
 
 
