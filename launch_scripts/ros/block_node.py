@@ -335,7 +335,9 @@ class TimeMasterNode(BlockNode):
 
     Live mode (``lockstep: false``): once every output topic has ``wait_for_subscribers``
     matched subscriptions and all together ``wait_for_matches`` (the live runner counts them in
-    the graph), the node publishes t = 0 and a steady-clock timer advances one exchange period
+    the graph) and, behind the start gate, every subscription its graph shows (a replacement's;
+    at most :attr:`DISCOVERED_MATCH_WAIT` seconds), the node publishes t = 0 and a steady-clock
+    timer advances one exchange period
     every ``exchange_period / real_time_factor`` of wall time until ``stop_at``. A step more
     than one period after its slot is *late*: counted, and the slots re-anchored (sim time falls
     behind instead of bursting). Behind the start gate (a whole graph started by the live runner)
@@ -348,6 +350,10 @@ class TimeMasterNode(BlockNode):
 
     #: [s] wall time the second step waits for the answers to the first.
     FIRST_ANSWER_WAIT = 10.0
+    #: [s] behind the start gate, longest wait for the outputs to match every subscription the
+    #: graph shows (a node of another process, ``--replace``, whose readers the runner does not
+    #: count; an incompatible reader would never match).
+    DISCOVERED_MATCH_WAIT = 3.0
 
     def __init__(self, spec: NodeSpec | None = None, **kwargs: Any) -> None:
         super().__init__(spec, **kwargs)
@@ -361,6 +367,7 @@ class TimeMasterNode(BlockNode):
         self._started = npar.lockstep or (npar.wait_for_subscribers == 0
                                           and npar.wait_for_matches == 0 and self._gate_open)
         self._matched_at: float | None = None
+        self._gate_at = time.monotonic()      # wall time the gate opened
         self._initial_at = time.monotonic()   # wall time t = 0 was published
         # In lockstep the harness publishes t = 0 once the graph has matched (a transient-local
         # output published before would reach a late subscriber twice).
@@ -375,9 +382,18 @@ class TimeMasterNode(BlockNode):
                 self.create_service(msg_class('std_srvs/srv/Trigger'), '~/start',
                                     self._on_start)
 
+    def _unmatched(self) -> list[str]:
+        """Behind the start gate: output topics with fewer matched subscriptions than this
+        node's graph shows (discovered, not yet matched by the writer)."""
+        if not getattr(self.block.node_params, 'start_gate', False):
+            return []
+        return [topic for pub, _, topic in self._pub.values() if pub is not None
+                and pub.get_subscription_count() < self.count_subscribers(topic)]
+
     def _on_start(self, request: Any, response: Any) -> Any:
         """The start gate (``start_gate``): t = 0 once the outputs have matched."""
         self._gate_open = True
+        self._gate_at = time.monotonic()
         response.success = True
         response.message = 'started' if self._started else 'starting once the outputs match'
         return response
@@ -405,6 +421,13 @@ class TimeMasterNode(BlockNode):
             counts = [p.get_subscription_count() for p, _, _ in self._pub.values()
                       if p is not None]
             if min(counts) < npar.wait_for_subscribers or sum(counts) < npar.wait_for_matches:
+                self._matched_at = None
+                return
+            if self._unmatched() and time.monotonic() - self._gate_at < \
+                    self.DISCOVERED_MATCH_WAIT:
+                # A replacement's subscriptions (its F/T input) are not in the runner's counts:
+                # the first samples must not go out before they matched (a --replace run's
+                # PI controller missed 0.85 s of them in CI, and its corrections with them).
                 self._matched_at = None
                 return
             # A topic with several readers passes at its first match: give the others a moment
