@@ -32,6 +32,5 @@ class RecorderParams:
                                    "--clock, bag_player); 'reliable' matches only a reliable "
                                    'one (robot_plant) and gets every tick back that the '
                                    'transport dropped while this process was starved',
-                                   source='[est: live runs of the cell use reliable; a best-'
-                                   'effort reader of a loaded host lost 53 /clock messages in '
-                                   'CI]')
+                                   source='[est: best effort matches any player; the live '
+                                   "runner asks for reliable, its /clock is robot_plant's]")

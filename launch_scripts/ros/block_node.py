@@ -337,15 +337,15 @@ class TimeMasterNode(BlockNode):
     matched subscriptions and all together ``wait_for_matches`` (the live runner counts them in
     the graph) and, behind the start gate, every subscription its graph shows (a replacement's;
     at most :attr:`DISCOVERED_MATCH_WAIT` seconds), the node publishes t = 0 and a steady-clock
-    timer advances one exchange period
-    every ``exchange_period / real_time_factor`` of wall time until ``stop_at``. A step more
-    than one period after its slot is *late*: counted, and the slots re-anchored (sim time falls
-    behind instead of bursting). Behind the start gate (a whole graph started by the live runner)
-    the second step waits until every input of the node has brought its answer to the first
-    (at most :attr:`FIRST_ANSWER_WAIT` seconds), and pacing is anchored there: the graph's first
-    exchange is where each node's first computation loads what it computes with, and a paced
-    plant would hold its first command meanwhile (measured: 0.32 s of it, the robot then
-    rushing after its program into the plate).
+    timer advances one exchange period every ``exchange_period / real_time_factor`` of wall
+    time until ``stop_at``. A step more than one period after its slot is *late*: counted, and
+    the slots re-anchored (sim time falls behind instead of bursting). Behind the start gate (a
+    whole graph started by the live runner) the second step waits until every input of the
+    node has brought its answer to the first (at most :attr:`FIRST_ANSWER_WAIT` seconds), and
+    pacing is anchored there: the graph's first exchange is where each node's first
+    computation loads what it computes with, and a paced plant would hold its first command
+    meanwhile (measured: 0.32 s of it, the robot then rushing after its program into the
+    plate).
     """
 
     #: [s] wall time the second step waits for the answers to the first.
