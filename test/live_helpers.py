@@ -45,8 +45,8 @@ REAL_TIME_REASONS = ('late plant steps:', ': late by ', ': inputs late: ')
 def lost_real_time(reasons: Sequence[str]) -> bool:
     """The verdict says the run did not hold real time (among other reasons, maybe: a run
     that was late is not conclusive about what followed from being late)."""
-    return any(r.startswith(REAL_TIME_REASONS[0]) or REAL_TIME_REASONS[1] in r
-               or REAL_TIME_REASONS[2] in r for r in reasons)
+    first, *inner = REAL_TIME_REASONS
+    return any(r.startswith(first) or any(m in r for m in inner) for r in reasons)
 
 
 def on_time(run: Callable[[int], T], reasons: Callable[[T], Sequence[str]],
