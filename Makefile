@@ -210,9 +210,12 @@ lint: install
 
 # Every test but the live runs on both cores (pytest-xdist: one ROS domain per worker), then
 # the live runs alone: paced to wall clock, they must not share the machine with the others.
+# The live phase collects only the files that name the marker (test/conftest.py refuses a live
+# test elsewhere), not the whole suite a second time (~10 s of imports).
+LIVE_TESTS = $(shell grep -l 'mark\.live' test/test_*.py examples/*/test_*.py)
 test-only:
 	$(PY) -m pytest -q -n 2 -m 'not live' --durations=15
-	$(PY) -m pytest -q -m live --durations=5
+	$(PY) -m pytest -q -m live --durations=5 $(LIVE_TESTS)
 
 # The generated parts of docs/architecture.md (graph diagram, node and topic tables).
 docs: install

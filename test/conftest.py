@@ -88,6 +88,22 @@ def runs_node_js(path: Path) -> bool:
     return "'ts_readers'" in path.read_text()
 
 
+def declares_live(path: Path) -> bool:
+    """Whether a test file names the ``live`` marker: the Makefile's live phase collects only
+    these files (``grep -l 'mark\\.live'``), not the whole suite again."""
+    return 'mark.live' in path.read_text()
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    hidden = sorted({str(item.path) for item in items
+                     if item.get_closest_marker('live') and not declares_live(item.path)})
+    if hidden:
+        raise pytest.UsageError(
+            f'live tests in {hidden}: their files do not name `pytest.mark.live`, so the live '
+            'phase of `make test` (the files that do) would never run them; mark them there')
+
+
 def pytest_ignore_collect(collection_path, config):
     if CORE and collection_path.suffix == '.py' and collection_path.name.startswith('test_'):
         return touches_ros(collection_path) or runs_node_js(collection_path)
