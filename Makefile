@@ -112,7 +112,7 @@ $(VENV)/.stamp-pkg: $(VENV)/.stamp-deps $(SOURCES)
 # live process compiles them (a fresh install pays the compilation here, once). The cache is
 # keyed on the content of every kernel module (launch_scripts/common/jit.py): the source tree,
 # which pytest imports, shares it with the install of the same sources.
-KERNELS := plant kinematics process law records
+KERNELS := plant kinematics process law deflection records
 KERNEL_STAMPS := $(foreach k,$(KERNELS),$(VENV)/.stamp-kernel-$(k))
 
 $(VENV)/.stamp-kernel-%: $(VENV)/.stamp-pkg

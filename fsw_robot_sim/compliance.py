@@ -51,6 +51,7 @@ import pinocchio as pin
 
 from fsw_robot_sim import frames
 from fsw_robot_sim.description import build_pinocchio_model, RobotParams
+from fsw_robot_sim.kinematics import kin_record, kinematic_model
 from launch_scripts.common.paramspec import param
 
 Array = NDArray[np.float64]
@@ -93,6 +94,10 @@ class ComplianceModel:
         Identified compliance beyond the joints [m/N, tool frame] (:class:`IdentifiedModel`).
     s_id : ndarray (3,)
         Identified unloaded offset beyond the sag [m, tool frame].
+    identified : bool
+        ``C_id`` is not zero.
+    kin : ndarray
+        The rigid model as the compiled kernels read it (``kinematics.kin_record``).
     """
 
     robot: RobotParams
@@ -108,6 +113,8 @@ class ComplianceModel:
     s_id: Array
     q_lo: Array
     q_hi: Array
+    identified: bool
+    kin: Any
 
 
 @lru_cache(maxsize=8)
@@ -127,14 +134,15 @@ def compliance_model(robot: RobotParams, identified: IdentifiedModel = Identifie
                          'values > 0 [N*m/rad]')
     model, ids = build_pinocchio_model(robot)
     X_ST = frames.transform_from_xyz_abc(np.array(robot.tool_xyz), np.array(robot.tool_abc))
+    C_id = np.array(identified.identified_compliance_T).reshape(3, 3)
     return ComplianceModel(robot=robot, model=model, data=model.createData(),
                            tool_id=ids['tool'], K=K, R_ST=X_ST[:3, :3].copy(),
                            p_ST=X_ST[:3, 3].copy(), q_min=np.array(robot.q_min),
                            q_max=np.array(robot.q_max),
-                           C_id=np.array(identified.identified_compliance_T).reshape(3, 3),
-                           s_id=np.array(identified.identified_sag_T),
+                           C_id=C_id, s_id=np.array(identified.identified_sag_T),
                            q_lo=np.array(robot.q_min) - 1e-6,
-                           q_hi=np.array(robot.q_max) + 1e-6)
+                           q_hi=np.array(robot.q_max) + 1e-6, identified=bool(np.any(C_id)),
+                           kin=kin_record(kinematic_model(robot, igm=False)))
 
 
 def check_q(cm: ComplianceModel, q: Any, name: str = 'q') -> Array:

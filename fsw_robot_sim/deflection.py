@@ -58,8 +58,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fsw_robot_sim.compliance import (check_q, compliance_model, ComplianceModel,
-                                      identified_displacement, IdentifiedModel, tcp_deflection,
-                                      tool_pose, tool_wrench_from_sensor)
+                                      IdentifiedModel, tcp_deflection, tool_wrench_from_sensor)
+from fsw_robot_sim.deflection_kernel import correction, joint_estimate
 from fsw_robot_sim.description import RobotParams
 from fsw_robot_sim.trajectory_kernel import limit_rate
 from launch_scripts.common.paramspec import param
@@ -173,13 +173,17 @@ class CompensatorOutputs:
 
 
 def compensator_init(robot: RobotParams, params: CompensatorParams) -> CompensatorState:
-    """Initial state: no correction, no input yet (the compiled rate limit loaded now: a live
+    """Initial state: no correction, no input yet (the compiled cycle loaded now: a live
     compensator's first cycle must not wait for it)."""
     if not isinstance(params, CompensatorParams):
         raise TypeError(f'params must be CompensatorParams, got {type(params).__name__}')
-    limit_rate(np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2), 0.004, np.empty(2))
-    return CompensatorState(model=compliance_model(robot, identified_model(params)),
-                            y=np.zeros(2), c=np.zeros(2))
+    cm = compliance_model(robot, identified_model(params))
+    z2, q = np.zeros(2), 0.5 * (cm.q_min + cm.q_max)
+    limit_rate(z2, z2, z2, z2, 0.004, np.empty(2))
+    joint_estimate(cm.kin, q, q, np.zeros(3), cm.R_ST, cm.C_id, cm.identified, np.empty(3))
+    correction(np.zeros(3), z2, np.zeros(3), False, 1.0, 1.0, z2, z2, z2, z2, 0.004,
+               np.empty(2), np.empty(2))
+    return CompensatorState(model=cm, y=z2, c=np.zeros(2))
 
 
 def identified_model(params: IdentifiedModel) -> IdentifiedModel:
@@ -187,6 +191,12 @@ def identified_model(params: IdentifiedModel) -> IdentifiedModel:
     compensator's)."""
     return IdentifiedModel(identified_compliance_T=params.identified_compliance_T,
                            identified_sag_T=params.identified_sag_T)
+
+
+# What the kernels get for an absent input (never written: a writable array, so that numba
+# compiles one signature for present and absent inputs).
+_NO_FORCE = np.zeros(3)
+_NO_OFFSET = np.zeros(2)
 
 
 def _finite(value: Any, name: str, n: int, unit: str) -> Array:
@@ -233,23 +243,19 @@ def estimate_deflection(params: CompensatorParams, cm: ComplianceModel, *,
         return out
     if q is None or q_motor is None:
         return None
-    extra = bool(np.any(cm.C_id))
-    if extra and F_S_S is None:
+    if cm.identified and F_S_S is None:
         return None
     ql = check_q(cm, q, 'q')
     theta = check_q(cm, q_motor, 'q_motor')
-    dq = float(np.max(np.abs(ql - theta)))
+    dq = float(np.abs(ql - theta).max())
     if dq > params.joint_deflection_max:
         raise ValueError(f'|q - q_motor| = {dq:.6g} rad exceeds joint_deflection_max = '
                          f'{params.joint_deflection_max:g} rad')
-    p_l, _ = tool_pose(cm, ql, checked=True)
-    p_m, R = tool_pose(cm, theta, checked=True)
-    out = R.T @ (p_l - p_m)
-    if extra:
-        # The joints are measured; what identification found beyond them comes from the
-        # wrench (the unloaded offset is in the joint measurement already: no sag term).
-        F_T = tool_wrench_from_sensor(cm, _checked_wrench(params, F_S_S))
-        out = out + identified_displacement(cm, F_T, gravity=False)
+    # The joints are measured; what identification found beyond them comes from the wrench
+    # (the unloaded offset is in the joint measurement already: no sag term).
+    f_S = _checked_wrench(params, F_S_S)[:3] if cm.identified else _NO_FORCE
+    out = np.empty(3)
+    joint_estimate(cm.kin, ql, theta, f_S, cm.R_ST, cm.C_id, cm.identified, out)
     return out
 
 
@@ -295,31 +301,27 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
                          '> 0 s')
     if state.t_last is not None and t < state.t_last:
         raise ValueError(f't = {t!r} s is before the previous cycle {state.t_last!r} s')
-    o = np.zeros(2)
+    o = _NO_OFFSET
     if offset_T is not None:
         arr = np.asarray(offset_T, dtype=np.float64)
         if arr.shape not in ((2,), (3,)) or not math.isfinite(float(arr.sum())):
             raise ValueError(f'offset_T = {arr.tolist()} must be 2 finite values [m] '
                              '(tool x, y)')
-        o = arr[:2]
-    across = None
-    if travel_T is not None:
-        vel = _finite(travel_T, 'travel_T', 3, 'm/s')
-        v_xy = math.hypot(vel[0], vel[1])
-        if v_xy > 1e-6 and v_xy >= 0.1 * float(np.linalg.norm(vel)):
-            across = np.array((-vel[1], vel[0])) / v_xy
+        o = np.ascontiguousarray(arr[:2])
+    vel = _NO_FORCE if travel_T is None else _finite(travel_T, 'travel_T', 3, 'm/s')
     d = estimate_deflection(params, state.model, F_S_S=F_S_S, q=q, q_motor=q_motor)
     cnt = dict(state.counters)
     cnt['steps'] += 1
     y, t_valid = state.y, state.t_valid
     stale = False
+    c_max, rate_max = np.array(params.correction_max), np.array(params.correction_rate_max)
+    c_new = np.empty(2)
     if d is not None:
-        e = -params.gain * (d[:2] + o)
-        if across is not None:
-            e = float(e @ across) * across
         tau = params.filter_time_constant
         a = 1.0 if tau <= 0.0 or t_valid is None else 1.0 - math.exp(-dt / tau)
-        y = y + a * (e - y)
+        y = np.empty(2)
+        saturated = correction(d, o, vel, travel_T is not None, params.gain, a, state.y,
+                               state.c, c_max, rate_max, dt, y, c_new)
         t_valid = t
     else:
         cnt['missing'] += 1
@@ -327,10 +329,7 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
             stale = True
             cnt['stale'] += 1
             y = np.zeros(2)
-    c_new = np.empty(2)
-    saturated = limit_rate(np.ascontiguousarray(y, dtype=np.float64), state.c,
-                           np.array(params.correction_max), np.array(params.correction_rate_max),
-                           dt, c_new)
+        saturated = limit_rate(y, state.c, c_max, rate_max, dt, c_new)
     cnt['saturated'] += int(saturated)
     out = CompensatorOutputs(t=t, correction_T=np.array((c_new[0], c_new[1], 0.0)),
                              deflection_T=d, saturated=saturated, stale=stale)

@@ -9,6 +9,7 @@ from dataclasses import replace
 import math
 from pathlib import Path
 
+from conftest import digest_with_and_without_jit
 import numpy as np
 import pytest
 
@@ -81,6 +82,60 @@ def test_both_estimators_measure_the_plant_deflection_at_rest(at_rest):
     ref = tcp_deflection(CM, o.theta, F_T_T=F_WELD, frame='tool')[:3]
     assert np.allclose(d_c, ref, rtol=0.0, atol=1e-12)
     assert abs(measured_T[0]) > 5e-4  # a deflection worth compensating
+
+
+def test_the_compiled_joint_estimate_is_pinocchios_rigid_fk_difference_plus_the_identified_part():
+    """The kernel (``deflection_kernel.joint_estimate``) against Pinocchio's FK of both sides
+    and the identified compliance of the Python model (``compliance.identified_displacement``),
+    over postures across the workspace: within 1e-13 m (the rounding of a ~1e-3 m difference
+    of ~2 m positions, 1e-15 m each)."""
+    from fsw_robot_sim.compliance import (identified_displacement, IdentifiedModel, tool_pose,
+                                          tool_wrench_from_sensor)
+    rng = np.random.default_rng(7)
+    C_id = rng.uniform(-2e-8, 2e-8, 9)
+    cm = compliance_model(ROBOT, IdentifiedModel(identified_compliance_T=tuple(C_id)))
+    p = CompensatorParams(identified_compliance_T=tuple(C_id))
+    lo, hi = np.array(ROBOT.q_min), np.array(ROBOT.q_max)
+    worst, largest = 0.0, 0.0
+    for _ in range(200):
+        theta = rng.uniform(lo + 0.01, hi - 0.01)
+        q = theta + rng.uniform(-5e-3, 5e-3, 6)
+        F_S = np.concatenate((rng.uniform(-8000.0, 8000.0, 3), rng.uniform(-300.0, 300.0, 3)))
+        d = estimate_deflection(p, cm, F_S_S=F_S, q=q, q_motor=theta)
+        (p_l, _), (p_m, R) = tool_pose(cm, q), tool_pose(cm, theta)
+        ref = R.T @ (p_l - p_m) + identified_displacement(
+            cm, tool_wrench_from_sensor(cm, F_S), gravity=False)
+        worst = max(worst, float(np.abs(d - ref).max()))
+        largest = max(largest, float(np.abs(ref).max()))
+    print(f'compiled vs Pinocchio: worst {worst:.3g} m of estimates up to {largest:.3g} m')
+    assert largest > 1e-3 and worst <= 1e-13
+
+
+_SCRIPT = '''
+import hashlib
+import numpy as np
+from fsw_robot_sim.deflection import compensator_init, compensator_step, CompensatorParams
+from fsw_robot_sim.description import load_robot_params, WELD_POSTURE_Q
+rng = np.random.default_rng(3)
+p = CompensatorParams(identified_compliance_T=tuple(rng.uniform(-2e-8, 2e-8, 9)),
+                      correction_rate_max=(0.05, 0.05))
+s = compensator_init(load_robot_params(), p)
+q0 = np.array(WELD_POSTURE_Q)
+h = hashlib.sha256()
+for k in range(400):
+    theta = q0 + rng.uniform(-0.02, 0.02, 6)
+    kw = dict(F_S_S=rng.uniform(-900.0, 900.0, 6), q=theta + rng.uniform(-3e-4, 3e-4, 6),
+              q_motor=theta, offset_T=rng.uniform(-1e-3, 1e-3, 2),
+              travel_T=rng.uniform(-0.01, 0.01, 3)) if k % 7 else {}
+    out, s = compensator_step(p, s, t=k * 0.004, dt=0.004, **kw)
+    h.update(out.correction_T.tobytes() + s.y.tobytes() + bytes([out.saturated, out.stale]))
+print(h.hexdigest())
+'''
+
+
+def test_the_compiled_cycle_and_numba_disable_jit_give_the_same_bits():
+    jit, plain = digest_with_and_without_jit(_SCRIPT)
+    assert len(jit) == 64 and jit == plain
 
 
 def _run(params, n, *, inputs, state=None, offset=None):

@@ -64,6 +64,13 @@ def warm_law() -> None:
     controller_init(ControllerParams(), pi_as_rst(1e-6, 1e-5, 0.004))
 
 
+def warm_deflection() -> None:
+    """The deflection compensator's cycle (``deflection_compensator`` when built)."""
+    from fsw_robot_sim.deflection import compensator_init, CompensatorParams
+    from fsw_robot_sim.description import load_robot_params
+    compensator_init(load_robot_params(), CompensatorParams())
+
+
 def warm_records() -> None:
     """The bag writer's record assembly (what the writer loads at its first bulk write)."""
     from launch_scripts.bags.writer import records_kernel
@@ -73,7 +80,7 @@ def warm_records() -> None:
 #: The kernel groups, each what a node loads when it is built.
 GROUPS: dict[str, Callable[[], None]] = {
     'plant': warm_plant, 'kinematics': warm_kinematics, 'process': warm_process,
-    'law': warm_law, 'records': warm_records}
+    'law': warm_law, 'deflection': warm_deflection, 'records': warm_records}
 KERNELS = tuple(GROUPS)
 
 
