@@ -279,3 +279,51 @@ def test_decode_many_gives_the_values_of_one_decode_per_message(topic):
         fixed = kind not in ('Bool', 'String')
         # One layout: read as one view (no per-message decode) where the type has a fixed one.
         assert (len(calls) == 0) == (fixed and batch is raws), (topic.name, len(calls))
+
+
+ONE_LAYOUT = [t for t in TOPICS if t.msgtype.rsplit('/', 1)[-1] in (
+    'JointState', 'PoseStamped', 'TwistStamped', 'WrenchStamped', 'Vector3Stamped',
+    'Temperature')]
+
+
+@pytest.mark.parametrize('topic', ONE_LAYOUT, ids=[t.name for t in ONE_LAYOUT])
+def test_one_message_of_the_topics_own_layout_is_read_at_once_from_rclpys_bytes(topic):
+    """The decoders' fast path (``cdr._Batch.unpack_one``: every byte outside the stamp and the
+    values is the topic's own) takes rclpy's bytes of the topic's frame id and names, gives the
+    stamp and values of the message, and passes over anything else (another frame id, other
+    names or vector lengths, big-endian, more padding than a serialiser adds), which the full
+    decoder then reads or refuses."""
+    from launch_scripts.bags.catalogue import TYPESTORE as ts
+    from launch_scripts.common import cdr
+    kind = topic.msgtype.rsplit('/', 1)[-1]
+    c = codec(topic)
+    rng = np.random.default_rng(9)
+    if kind == 'JointState':
+        n = len(c.names)
+        layout = cdr.JointStates(topic.frame, c.names).batch((n, n, n))
+        value = tuple(_floats(rng, n) for _ in range(3))
+        flat = np.concatenate(value)
+        other = _to_msg(topic, 7, value)
+        other.name = [*c.names[:-1], 'other_joint']
+    else:
+        size = {'PoseStamped': 7, 'Temperature': 2, 'Vector3Stamped': 3}.get(kind, 6)
+        layout = cdr.Stamped(topic.frame, size).batch
+        value = _value(topic, rng)
+        flat = np.concatenate(value) if kind == 'PoseStamped' else np.asarray(value)
+        other = _to_msg(topic, 7, value)
+        other.header.frame_id = topic.frame + '_other'
+    ns = 68_004_000_123
+    raw = bytes(serialize_message(_to_msg(topic, ns, value)))
+    fields = layout.unpack_one(raw)
+    assert fields is not None, raw.hex()
+    assert fields[0] * 10**9 + fields[1] == ns
+    assert struct.pack(f'<{flat.size}d', *fields[2:]) == flat.tobytes()
+    assert _bits(c.decode(raw)[1]) == _bits(value)
+    foreign = bytes(serialize_message(other))
+    big = bytes(ts.serialize_cdr(ts.deserialize_cdr(raw, topic.msgtype), topic.msgtype,
+                                 little_endian=False))
+    for bad in (foreign, big, raw + bytes(8), raw[:-1]):
+        assert layout.unpack_one(bad) is None
+    assert _bits(c.decode(big)[1]) == _bits(value)
+    with pytest.raises(BadMessage, match='frame_id' if kind != 'JointState' else 'joint names'):
+        c.decode(foreign)

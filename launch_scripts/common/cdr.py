@@ -50,11 +50,14 @@ class _Layout:
         self.pos = 0  # offset from the end of the encapsulation header
         # Named fields: name -> (offset from the start of the message, struct code, count).
         self.fields: dict[str, tuple[int, str, int]] = {}
+        # The alignment padding: (offset from the start of the message, bytes).
+        self.pads: list[tuple[int, int]] = []
 
     def _align(self, size: int) -> None:
         pad = -self.pos % size
         if pad:
             self.fmt.append(f'{pad}x')
+            self.pads.append((len(ENCAPSULATION) + self.pos, pad))
             self.pos += pad
 
     def prim(self, code: str, count: int = 1, name: str = '') -> _Layout:
@@ -109,6 +112,19 @@ class _Batch:
         self._fixed = np.ones(self.size, dtype=bool)
         for off, code, n in layout.fields.values():
             self._fixed[off:off + struct.calcsize('<' + code) * n] = False
+        # For one message: the runs of those bytes but the padding, whose content serialisers
+        # leave as it was (rclpy's is not zeroed), as (start, end, the template's bytes), and
+        # a struct that reads the named fields only, in offset order.
+        checked = self._fixed.copy()
+        for off, n in layout.pads:
+            checked[off:off + n] = False
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], checked.view(np.int8), [0]))))
+        self._runs = [(int(a), int(b), template[a:b]) for a, b in zip(edges[::2], edges[1::2])]
+        fmt, pos = ['<'], 0
+        for off, code, n in sorted(layout.fields.values()):
+            fmt.append(f'{off - pos}x{n}{code}')
+            pos = off + struct.calcsize('<' + code) * n
+        self._one = struct.Struct(''.join(fmt))
 
     def unpack(self, rows: NDArray[np.uint8]) -> NDArray[np.void] | None:
         """The fields of N messages, ``rows`` (N, size) of their bytes, as a structured array
@@ -119,6 +135,17 @@ class _Batch:
         if not (rows[:, self._fixed] == self._template[self._fixed]).all():
             return None
         return np.ascontiguousarray(rows).view(self.dtype).reshape(rows.shape[0])
+
+    def unpack_one(self, raw: bytes | memoryview) -> tuple[Any, ...] | None:
+        """The named fields of one message, flat in offset order (a vector's elements one by
+        one), when every byte outside them and the alignment padding is the template's and at
+        most 7 bytes follow (what serialisers may add); else None."""
+        if not 0 <= len(raw) - self.size <= 7:
+            return None
+        for a, b, fixed in self._runs:
+            if raw[a:b] != fixed:
+                return None
+        return self._one.unpack_from(raw)
 
     def pack(self, n: int, values: dict[str, Any]) -> tuple[bytes, NDArray[np.int64]]:
         """``(buf, offsets)`` of ``n`` messages; ``values`` maps field names to arrays of shape

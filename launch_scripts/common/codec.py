@@ -190,6 +190,8 @@ class Codec:
             self._many = self._many_stamped
         elif kind == 'JointState':
             self._js = cdr.JointStates(frame, self.names)
+            # The layout of this topic's own messages (every vector one value per joint).
+            self._js_own = self._js.batch((len(self.names),) * 3)
             self.encode = self._enc_js
             self.decode = self._dec_js
             self._many = self._many_js
@@ -350,6 +352,9 @@ class Codec:
         return self._stamped.pack(ns, (float(value[0]), float(value[1])))
 
     def _dec_stamped(self, raw: bytes) -> tuple[int, Any]:
+        fields = self._stamped.batch.unpack_one(raw)
+        if fields is not None:   # this topic's layout (frame id and all): the values at once
+            return self._stamped_value(fields[0] * _NS + fields[1], fields[2:])
         what = self.topic
         le, ns, frame, pos = _header(raw, what)
         if frame != self.frame:
@@ -358,6 +363,9 @@ class Codec:
         end = pos + 8 * self._n
         _trailing(raw, end, what)
         vals = (self._floats if le else _floats_struct(False, self._n)).unpack_from(raw, pos)
+        return self._stamped_value(ns, vals)
+
+    def _stamped_value(self, ns: int, vals: tuple[float, ...]) -> tuple[int, Any]:
         if self._split == 'PoseStamped':
             return ns, (np.array(vals[:3]), np.array(vals[3:]))
         if self._split == 'Temperature':
@@ -370,6 +378,11 @@ class Codec:
         return self._js.pack(ns, *value)
 
     def _dec_js(self, raw: bytes) -> tuple[int, Any]:
+        f = self._js_own.unpack_one(raw)
+        if f is not None:   # this topic's frame id, names and vector lengths: the values at once
+            n = len(self.names)
+            return f[0] * _NS + f[1], (np.array(f[2:2 + n]), np.array(f[2 + n:2 + 2 * n]),
+                                       np.array(f[2 + 2 * n:]))
         what = self.topic
         le, ns, frame, pos = _header(raw, what)
         names, pos = _names(raw, pos, le, what)
