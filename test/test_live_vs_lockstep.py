@@ -1,6 +1,7 @@
 """The graph as separate processes (live) against the same graph in one process (lockstep),
 for the whole length of two scenarios: force control closed over the same interval, the
-same force error and correction trace within tolerance, the same verdict.
+same force error and correction trace within tolerance, the same verdict; and lockstep equal
+to direct, byte for byte, over the same length.
 
 Live and lockstep run the same blocks under the same stamp rule, so they give the same numbers
 as long as every input reaches its node before the computation that uses it; a message that
@@ -17,7 +18,7 @@ import numpy as np
 import pytest
 
 from launch_scripts.app.run import run_scenario
-from launch_scripts.bags.reader import read_decoded
+from launch_scripts.bags.reader import read_decoded, read_raw
 
 pytestmark = [pytest.mark.slow, pytest.mark.live]
 
@@ -36,6 +37,14 @@ FORCE_TOL = 5.0
 #: 0.059 mm (7 late steps), 0.100 mm (switch 4 ms early) of 1.07 mm. A loop that does not close
 #: differs by the whole range.
 CORRECTION_SHARE = 0.25
+
+
+def _payloads(bag):
+    """Topic -> the CDR payloads of its messages, in bag order."""
+    out = {}
+    for topic, _, _, raw in read_raw(bag):
+        out.setdefault(topic, []).append(raw)
+    return out
 
 
 def _active(bag):
@@ -57,6 +66,12 @@ def _active(bag):
 def test_a_live_run_closes_the_force_loop_as_the_lockstep_run_does(tmp_path, scenario):
     ref = run_scenario(scenario, mode='lockstep', out=tmp_path / 'lockstep', progress=False,
                        plot=False)
+    # The hard gate over the whole scenario (test_cell.py checks the first 3 s): the one-process
+    # graph gives the direct run's bytes on every topic.
+    direct = run_scenario(scenario, mode='direct', out=tmp_path / 'direct', progress=False,
+                          plot=False, report=False)
+    lock, dirc = _payloads(ref.bag), _payloads(direct.bag)
+    assert set(lock) == set(dirc) and [t for t in lock if lock[t] != dirc[t]] == []
     # The live run as a user starts it: its own process, the nodes forked from it.
     live = on_time(lambda i: cli_run(scenario, tmp_path / f'live{i}', '--mode', 'live'),
                    lambda r: r.summary['reasons'], faults=True, attempts=3)
