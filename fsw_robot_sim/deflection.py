@@ -45,7 +45,8 @@ motions, known in advance). Bad input (NaN, wrong shape, a force above ``force_m
 outside their limits, a joint deflection above ``joint_deflection_max``) raises ``ValueError``
 before the state changes, so the node can drop and count it.
 
-Frames: W world, S ft_sensor, T tool. This module is a pure core (numpy, pinocchio).
+Frames: W world, S ft_sensor, T tool. This module is a pure core (numpy, pinocchio, the numba
+kernels of ``fsw_robot_sim.deflection_kernel``).
 """
 
 from __future__ import annotations
@@ -255,7 +256,11 @@ def estimate_deflection(params: CompensatorParams, cm: ComplianceModel, *,
     # (the unloaded offset is in the joint measurement already: no sag term).
     f_S = _checked_wrench(params, F_S_S)[:3] if cm.identified else _NO_FORCE
     out = np.empty(3)
-    joint_estimate(cm.kin, ql, theta, f_S, cm.R_ST, cm.C_id, cm.identified, out)
+    # Fresh arrays: inputs may be read-only views (a direct run hands the plant's outputs
+    # over as they are), which numba types apart; one signature, the one compensator_init
+    # loads.
+    joint_estimate(cm.kin, np.array(ql), np.array(theta), np.array(f_S), cm.R_ST, cm.C_id,
+                   cm.identified, out)
     return out
 
 
@@ -307,8 +312,8 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
         if arr.shape not in ((2,), (3,)) or not math.isfinite(float(arr.sum())):
             raise ValueError(f'offset_T = {arr.tolist()} must be 2 finite values [m] '
                              '(tool x, y)')
-        o = np.ascontiguousarray(arr[:2])
-    vel = _NO_FORCE if travel_T is None else _finite(travel_T, 'travel_T', 3, 'm/s')
+        o = np.array(arr[:2])   # a fresh array (as for joint_estimate)
+    vel = _NO_FORCE if travel_T is None else np.array(_finite(travel_T, 'travel_T', 3, 'm/s'))
     d = estimate_deflection(params, state.model, F_S_S=F_S_S, q=q, q_motor=q_motor)
     cnt = dict(state.counters)
     cnt['steps'] += 1
@@ -320,8 +325,8 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
         tau = params.filter_time_constant
         a = 1.0 if tau <= 0.0 or t_valid is None else 1.0 - math.exp(-dt / tau)
         y = np.empty(2)
-        saturated = correction(d, o, vel, travel_T is not None, params.gain, a, state.y,
-                               state.c, c_max, rate_max, dt, y, c_new)
+        saturated = correction(d, o, vel, travel_T is not None, float(params.gain), a,
+                               state.y, state.c, c_max, rate_max, float(dt), y, c_new)
         t_valid = t
     else:
         cnt['missing'] += 1

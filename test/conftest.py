@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import fcntl
+import fnmatch
 import os
 from pathlib import Path
 import sys
@@ -88,10 +89,15 @@ def runs_node_js(path: Path) -> bool:
     return "'ts_readers'" in path.read_text()
 
 
+#: The files the Makefile's live phase greps (``LIVE_TESTS``), relative to the repository.
+LIVE_GLOBS = ('test/test_*.py', 'examples/*/test_*.py')
+
+
 def declares_live(path: Path) -> bool:
-    """Whether a test file names the ``live`` marker: the Makefile's live phase collects only
-    these files (``grep -l 'mark\\.live'``), not the whole suite again."""
-    return 'mark.live' in path.read_text()
+    """Whether the Makefile's live phase collects a test file: one of :data:`LIVE_GLOBS` that
+    names the ``live`` marker (``grep -l 'mark\\.live'``), not the whole suite again."""
+    rel = path.resolve().relative_to(Path(__file__).resolve().parents[1]).as_posix()
+    return any(fnmatch.fnmatch(rel, g) for g in LIVE_GLOBS) and 'mark.live' in path.read_text()
 
 
 @pytest.hookimpl(tryfirst=True)
@@ -100,8 +106,9 @@ def pytest_collection_modifyitems(config, items):
                      if item.get_closest_marker('live') and not declares_live(item.path)})
     if hidden:
         raise pytest.UsageError(
-            f'live tests in {hidden}: their files do not name `pytest.mark.live`, so the live '
-            'phase of `make test` (the files that do) would never run them; mark them there')
+            f'live tests in {hidden}: their files do not name `pytest.mark.live` or are not '
+            f'{" or ".join(LIVE_GLOBS)}, so the live phase of `make test` would never run '
+            'them; mark them there, or move them')
 
 
 def pytest_ignore_collect(collection_path, config):

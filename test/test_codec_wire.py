@@ -304,14 +304,14 @@ def test_one_message_of_the_topics_own_layout_is_read_at_once_from_rclpys_bytes(
         value = tuple(_floats(rng, n) for _ in range(3))
         flat = np.concatenate(value)
         other = _to_msg(topic, 7, value)
-        other.name = [*c.names[:-1], 'other_joint']
+        other.name = [*c.names[:-1], c.names[-1][:-1] + chr(ord(c.names[-1][-1]) ^ 1)]
     else:
         size = {'PoseStamped': 7, 'Temperature': 2, 'Vector3Stamped': 3}.get(kind, 6)
         layout = cdr.Stamped(topic.frame, size).batch
         value = _value(topic, rng)
         flat = np.concatenate(value) if kind == 'PoseStamped' else np.asarray(value)
         other = _to_msg(topic, 7, value)
-        other.header.frame_id = topic.frame + '_other'
+        other.header.frame_id = topic.frame[:-1] + chr(ord(topic.frame[-1]) ^ 1)
     ns = 68_004_000_123
     raw = bytes(serialize_message(_to_msg(topic, ns, value)))
     fields = layout.unpack_one(raw)
@@ -319,7 +319,17 @@ def test_one_message_of_the_topics_own_layout_is_read_at_once_from_rclpys_bytes(
     assert fields[0] * 10**9 + fields[1] == ns
     assert struct.pack(f'<{flat.size}d', *fields[2:]) == flat.tobytes()
     assert _bits(c.decode(raw)[1]) == _bits(value)
+    # The padding is not compared: set to 0xAA, the same values at once.
+    own = bytearray(c.encode(ns, value))
+    assert layout.pads
+    for off, n in layout.pads:
+        own[off:off + n] = b'\xaa' * n
+    fields_own = layout.unpack_one(bytes(own))
+    assert fields_own is not None and struct.pack(f'<{flat.size}d', *fields_own[2:]) == \
+        flat.tobytes()
+    # Another frame id or joint name of the same length: same size, other bytes.
     foreign = bytes(serialize_message(other))
+    assert len(foreign) == len(raw)
     big = bytes(ts.serialize_cdr(ts.deserialize_cdr(raw, topic.msgtype), topic.msgtype,
                                  little_endian=False))
     for bad in (foreign, big, raw + bytes(8), raw[:-1]):

@@ -93,9 +93,13 @@ def test_the_compiled_joint_estimate_is_pinocchios_rigid_fk_difference_plus_the_
                                           tool_wrench_from_sensor)
     rng = np.random.default_rng(7)
     C_id = rng.uniform(-2e-8, 2e-8, 9)
-    cm = compliance_model(ROBOT, IdentifiedModel(identified_compliance_T=tuple(C_id)))
+    # A tool turned in the sensor frame (the shipped one is not: R_ST = I would hide a
+    # transposed or missing rotation of the sensor force).
+    robot = replace(ROBOT, tool_abc=(0.3, -0.2, 0.5))
+    cm = compliance_model(robot, IdentifiedModel(identified_compliance_T=tuple(C_id)))
+    assert np.abs(cm.R_ST - np.eye(3)).max() > 0.1
     p = CompensatorParams(identified_compliance_T=tuple(C_id))
-    lo, hi = np.array(ROBOT.q_min), np.array(ROBOT.q_max)
+    lo, hi = np.array(robot.q_min), np.array(robot.q_max)
     worst, largest = 0.0, 0.0
     for _ in range(200):
         theta = rng.uniform(lo + 0.01, hi - 0.01)
@@ -136,6 +140,28 @@ print(h.hexdigest())
 def test_the_compiled_cycle_and_numba_disable_jit_give_the_same_bits():
     jit, plain = digest_with_and_without_jit(_SCRIPT)
     assert len(jit) == 64 and jit == plain
+
+
+def _read_only(a):
+    a = np.array(a, dtype=np.float64)
+    a.flags.writeable = False
+    return a
+
+
+def test_read_only_inputs_use_the_cycle_compensator_init_loaded():
+    """A direct run hands the plant's outputs over as read-only views; the kernels must not
+    compile a second signature for them at the first cycle."""
+    from fsw_robot_sim import deflection_kernel as dk
+    p = CompensatorParams(identified_compliance_T=(1e-9,) * 9)
+    s = compensator_init(ROBOT, p)
+    known = {k: len(getattr(dk, k).signatures) for k in ('joint_estimate', 'correction')}
+    for k in range(3):
+        out, s = compensator_step(p, s, t=k * DT, dt=DT, F_S_S=_read_only(F_WELD / 10),
+                                  q=_read_only(Q + 1e-4), q_motor=_read_only(Q),
+                                  offset_T=_read_only([1e-4, 0.0, 0.0]),
+                                  travel_T=_read_only([0.008, 0.0, 0.0]))
+    assert out.deflection_T is not None
+    assert {k: len(getattr(dk, k).signatures) for k in known} == known
 
 
 def _run(params, n, *, inputs, state=None, offset=None):
@@ -271,4 +297,13 @@ def test_while_the_tool_travels_only_the_deflection_across_the_travel_is_correct
     # Along the tool axis (a plunge) there is no travel in the plane: both components.
     plunge = np.array([0.0, 0.0, 3e-4])
     outs, _ = _run(p, 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q, 'travel_T': plunge})
+    assert np.allclose(outs[-1].correction_T[:2], -d[:2], rtol=0.0, atol=1e-12)
+    # The in-plane part counts from 10 % of the travel speed (and 1 µm/s) on.
+    for share, across in ((0.09, False), (0.11, True)):
+        v = np.array([0.0, -share, np.sqrt(1.0 - share ** 2)]) * 3e-4
+        outs, _ = _run(p, 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q, 'travel_T': v})
+        c = outs[-1].correction_T
+        assert (c[1] == 0.0) == across and c[0] == pytest.approx(-d[0], abs=1e-12), share
+    slow = np.array([0.0, -0.9e-6, 0.0])
+    outs, _ = _run(p, 300, inputs=lambda t: {'F_S_S': F_S, 'q_motor': Q, 'travel_T': slow})
     assert np.allclose(outs[-1].correction_T[:2], -d[:2], rtol=0.0, atol=1e-12)

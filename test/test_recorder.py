@@ -163,12 +163,25 @@ _STREAMS = {'/joint_command': JointState, '/joint_states': JointState, '/motor_s
             '/fsw/plunge_depth_nominal': Float64}
 
 
-def _record_with_a_stop(out: Path, ticks: int = 300, stop: float = 0.3
+def _on_disk(folder: Path, topics: list[str]) -> list[int]:
+    """How many messages of each of ``topics`` a recorder has on disk so far (its
+    metadata.yaml; 0 before the file or the topic is there)."""
+    try:
+        info = yaml.safe_load((folder / 'metadata.yaml').read_text())
+        counts = {t['topic_metadata']['name']: t['message_count']
+                  for t in info['rosbag2_bagfile_information']['topics_with_message_count']}
+    except (OSError, TypeError, KeyError, yaml.YAMLError):
+        counts = {}
+    return [counts.get(t, 0) for t in topics]
+
+
+def _record_with_a_stop(out: Path, ticks: int = 300, burst: int = 90
                         ) -> dict[str, dict[str, int]]:
     """Counts recorded by two ``bag_recorder`` processes, /clock subscribed best effort by one
-    and reliably by the other, both stopped (SIGSTOP) for ``stop`` s while a reliable /clock
-    (robot_plant's QoS) and ten streams were published every 4 ms: more messages than the
-    transport of a process that reads nothing can hold."""
+    and reliably by the other, while a reliable /clock and ten streams (robot_plant's QoS, a
+    deeper history) are published every 4 ms; both recorders are stopped (SIGSTOP) while
+    ``burst`` ticks of all eleven are published back to back: 990 messages, about twice what
+    the transport of a process that reads nothing holds (~500 here: ~46 ticks of the eleven)."""
     procs = {r: subprocess.Popen(
         [sys.executable, '-m', 'launch_scripts.ros.nodes.recorder_node', '--ros-args', '-p',
          f'output:={out / r}', '-p', f'topics:={json.dumps(["/clock", *_STREAMS])}', '-p',
@@ -177,9 +190,14 @@ def _record_with_a_stop(out: Path, ticks: int = 300, stop: float = 0.3
     ctx = Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node('starver', context=ctx)
-    clock = node.create_publisher(Clock, '/clock', qos.SENSOR)
-    pubs = [(node.create_publisher(kind, topic, qos.SENSOR), kind())
-            for topic, kind in _STREAMS.items()]
+    # robot_plant's QoS with a history deep enough for the burst and whatever a loaded reader
+    # had not acknowledged before it (the plant's 100 samples cover 0.4 s: the limit of what a
+    # reliable reader gets back, measured separately); the subscriptions' reliability is what
+    # this test is about.
+    deep = QoSProfile(history=qos.SENSOR.history, depth=1000, reliability=qos.SENSOR.reliability,
+                      durability=qos.SENSOR.durability)
+    clock = node.create_publisher(Clock, '/clock', deep)
+    pubs = [(node.create_publisher(kind, topic, deep), kind()) for topic, kind in _STREAMS.items()]
     every = [clock] + [p for p, _ in pubs]
     stopped = False
 
@@ -199,14 +217,22 @@ def _record_with_a_stop(out: Path, ticks: int = 300, stop: float = 0.3
                 pub.publish(msg)
             if k == ticks // 4:
                 signal_all(signal.SIGSTOP)
-                stopped, until = True, time.monotonic() + stop
-            elif stopped and time.monotonic() > until:
+                stopped = True
+            elif stopped and k == ticks // 4 + burst:
                 signal_all(signal.SIGCONT)
                 stopped = False
-            time.sleep(0.004)
+            if not stopped:
+                time.sleep(0.004)
         for pub in every:
             assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10.0))
-        time.sleep(0.5)  # best effort: nothing to wait for but the transport
+        # Acknowledged is not yet written: wait until the recorders have the last tick of
+        # the reliable streams on disk (metadata.yaml, rewritten at each chunk), at most 15 s.
+        deadline = time.monotonic() + 15.0
+        while time.monotonic() < deadline and any(
+                min(_on_disk(out / r, [*_STREAMS] + (['/clock'] if r == 'reliable' else [])))
+                < ticks for r in procs):
+            time.sleep(0.05)
+        time.sleep(0.2)  # best effort: nothing to wait for but the transport
         signal_all(signal.SIGINT)
         for proc in procs.values():
             assert proc.wait(timeout=10.0) == 0, proc.stdout.read()
@@ -228,6 +254,7 @@ def test_a_starved_recorder_keeps_every_clock_tick_when_it_subscribes_reliably(t
     a best-effort /clock is not. The live runner's recorder subscribes /clock reliably."""
     ticks = 300
     got = _record_with_a_stop(tmp_path, ticks)
+    print({r: {t: n for t, n in c.items() if n < ticks} for r, c in got.items()})
     # The stop overflowed the transport: what the best-effort reader shows (else this test
     # would show nothing about the reliable one).
     assert got['best_effort']['/clock'] < ticks, got

@@ -115,8 +115,10 @@ class _Batch:
         # For one message: the runs of those bytes but the padding, whose content serialisers
         # leave as it was (rclpy's is not zeroed), as (start, end, the template's bytes), and
         # a struct that reads the named fields only, in offset order.
+        #: The alignment padding of the layout: (offset from the message start, bytes).
+        self.pads = list(layout.pads)
         checked = self._fixed.copy()
-        for off, n in layout.pads:
+        for off, n in self.pads:
             checked[off:off + n] = False
         edges = np.flatnonzero(np.diff(np.concatenate(([0], checked.view(np.int8), [0]))))
         self._runs = [(int(a), int(b), template[a:b]) for a, b in zip(edges[::2], edges[1::2])]
