@@ -205,7 +205,8 @@ def test_truly_malformed_bytes_are_refused_naming_the_reason():
         (enable, bytes.fromhex('0002000001000000'), 'malformed', 'not a plain CDR'),
         (wrench, good[:-1], 'malformed', 'truncated'),
         (wrench, good + bytes(8), 'length', f'{len(good) + 8} bytes'),
-        (js, js.encode(0, (np.zeros(6), np.zeros(6), np.zeros(6)))[:-9], 'malformed', ''),
+        (js, js.encode(0, (np.zeros(6), np.zeros(6), np.zeros(6)))[:-9], 'malformed',
+         r'effort: 6 float64 values announced, \d+ bytes'),
         (phase, bytes.fromhex('0001000003000000616263'), 'malformed', 'bad string length 3'),
         (phase, bytes.fromhex('00010000ff00000061626300'), 'malformed', 'bad string length'),
     ]
