@@ -196,8 +196,8 @@ def identified_model(params: IdentifiedModel) -> IdentifiedModel:
 
 # What the kernels get for an absent input (never written: a writable array, so that numba
 # compiles one signature for present and absent inputs).
-_NO_FORCE = np.zeros(3)
-_NO_OFFSET = np.zeros(2)
+_NO_VECTOR3 = np.zeros(3)
+_NO_VECTOR2 = np.zeros(2)
 
 
 def _finite(value: Any, name: str, n: int, unit: str) -> Array:
@@ -254,7 +254,7 @@ def estimate_deflection(params: CompensatorParams, cm: ComplianceModel, *,
                          f'{params.joint_deflection_max:g} rad')
     # The joints are measured; what identification found beyond them comes from the wrench
     # (the unloaded offset is in the joint measurement already: no sag term).
-    f_S = _checked_wrench(params, F_S_S)[:3] if cm.identified else _NO_FORCE
+    f_S = _checked_wrench(params, F_S_S)[:3] if cm.identified else _NO_VECTOR3
     out = np.empty(3)
     # Fresh arrays: inputs may be read-only views (a direct run hands the plant's outputs
     # over as they are), which numba types apart; one signature, the one compensator_init
@@ -306,14 +306,14 @@ def compensator_step(params: CompensatorParams, state: CompensatorState, *, t: f
                          '> 0 s')
     if state.t_last is not None and t < state.t_last:
         raise ValueError(f't = {t!r} s is before the previous cycle {state.t_last!r} s')
-    o = _NO_OFFSET
+    o = _NO_VECTOR2
     if offset_T is not None:
         arr = np.asarray(offset_T, dtype=np.float64)
         if arr.shape not in ((2,), (3,)) or not math.isfinite(float(arr.sum())):
             raise ValueError(f'offset_T = {arr.tolist()} must be 2 finite values [m] '
                              '(tool x, y)')
         o = np.array(arr[:2])   # a fresh array (as for joint_estimate)
-    vel = _NO_FORCE if travel_T is None else np.array(_finite(travel_T, 'travel_T', 3, 'm/s'))
+    vel = _NO_VECTOR3 if travel_T is None else np.array(_finite(travel_T, 'travel_T', 3, 'm/s'))
     d = estimate_deflection(params, state.model, F_S_S=F_S_S, q=q, q_motor=q_motor)
     cnt = dict(state.counters)
     cnt['steps'] += 1

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 
+from bag_helpers import payloads_by_topic
 from conftest import node_kwargs
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -39,13 +40,6 @@ REPO = Path(__file__).resolve().parents[1]
 REFERENCE_BAG = REPO / 'bags' / 'short_weld_reference'
 
 
-def _by_topic(bag: Path) -> dict[str, list[bytes]]:
-    out: dict[str, list[bytes]] = {}
-    for topic, _, _, raw in read_raw(bag):
-        out.setdefault(topic, []).append(raw)
-    return out
-
-
 @pytest.fixture(scope='module')
 def runs(tmp_path_factory):
     base = tmp_path_factory.mktemp('cell')
@@ -58,7 +52,7 @@ def runs(tmp_path_factory):
 
 @pytest.mark.slow
 def test_two_lockstep_runs_with_the_same_seed_give_identical_payloads(runs):
-    a, b = _by_topic(runs['a'].bag), _by_topic(runs['b'].bag)
+    a, b = payloads_by_topic(runs['a'].bag), payloads_by_topic(runs['b'].bag)
     assert set(a) == set(b) and '/fsw/wrench' in a
     for topic in a:
         assert a[topic] == b[topic], topic
@@ -71,7 +65,7 @@ def test_two_lockstep_runs_with_the_same_seed_give_identical_payloads(runs):
 
 @pytest.mark.slow
 def test_direct_and_lockstep_give_bit_identical_payloads(runs):
-    a, d = _by_topic(runs['a'].bag), _by_topic(runs['d'].bag)
+    a, d = payloads_by_topic(runs['a'].bag), payloads_by_topic(runs['d'].bag)
     differing = [t for t in a if a[t] != d.get(t)]
     assert set(a) == set(d)
     assert differing == [], f'topics that differ: {differing}'

@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import json
 
+from bag_helpers import payloads_by_topic
 from live_helpers import cli_run, on_time
 import numpy as np
 import pytest
 
 from launch_scripts.app.run import run_scenario
-from launch_scripts.bags.reader import read_decoded, read_raw
+from launch_scripts.bags.reader import read_decoded
 
 pytestmark = [pytest.mark.slow, pytest.mark.live]
 
@@ -37,14 +38,6 @@ FORCE_TOL = 5.0
 #: 0.059 mm (7 late steps), 0.100 mm (switch 4 ms early) of 1.07 mm. A loop that does not close
 #: differs by the whole range.
 CORRECTION_SHARE = 0.25
-
-
-def _payloads(bag):
-    """Topic -> the CDR payloads of its messages, in bag order."""
-    out = {}
-    for topic, _, _, raw in read_raw(bag):
-        out.setdefault(topic, []).append(raw)
-    return out
 
 
 def _active(bag):
@@ -70,7 +63,7 @@ def test_a_live_run_closes_the_force_loop_as_the_lockstep_run_does(tmp_path, sce
     # graph gives the direct run's bytes on every topic.
     direct = run_scenario(scenario, mode='direct', out=tmp_path / 'direct', progress=False,
                           plot=False, report=False)
-    lock, dirc = _payloads(ref.bag), _payloads(direct.bag)
+    lock, dirc = payloads_by_topic(ref.bag), payloads_by_topic(direct.bag)
     assert set(lock) == set(dirc) and [t for t in lock if lock[t] != dirc[t]] == []
     # The live run as a user starts it: its own process, the nodes forked from it.
     live = on_time(lambda i: cli_run(scenario, tmp_path / f'live{i}', '--mode', 'live'),

@@ -23,6 +23,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
 import yaml
 
+from launch_scripts.bags.metadata import read_metadata
 from launch_scripts.bags.reader import bag_info, check_bag, read_decoded
 from launch_scripts.common.errors import BagError
 from launch_scripts.ros import qos
@@ -167,11 +168,11 @@ def _on_disk(folder: Path, topics: list[str]) -> list[int]:
     """How many messages of each of ``topics`` a recorder has on disk so far (its
     metadata.yaml; 0 before the file or the topic is there)."""
     try:
-        info = yaml.safe_load((folder / 'metadata.yaml').read_text())
-        counts = {t['topic_metadata']['name']: t['message_count']
-                  for t in info['rosbag2_bagfile_information']['topics_with_message_count']}
-    except (OSError, TypeError, KeyError, yaml.YAMLError):
-        counts = {}
+        info = read_metadata(folder / 'metadata.yaml')
+    except BagError:   # not written yet, or being replaced
+        return [0] * len(topics)
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in info['topics_with_message_count']}
     return [counts.get(t, 0) for t in topics]
 
 

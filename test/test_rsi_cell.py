@@ -23,7 +23,7 @@ import pytest
 from fsw_robot_sim import frames
 from fsw_robot_sim import kinematics as kin
 from launch_scripts.app.run import run_scenario
-from launch_scripts.bags.reader import read_decoded, read_raw
+from launch_scripts.bags.reader import read_decoded
 
 REPO = Path(__file__).resolve().parents[1]
 RSI = REPO / 'config' / 'rsi'
@@ -61,13 +61,6 @@ def profile_overrides(name: str, cfg: Path) -> list[str]:
 def force_loop(cfg: Path) -> list[str]:
     """The overrides of config/rsi/cell_force_control.yaml, on ``cfg``."""
     return profile_overrides('cell_force_control', cfg)
-
-
-def _by_topic(bag: Path) -> dict[str, list[bytes]]:
-    out: dict[str, list[bytes]] = {}
-    for topic, _, _, raw in read_raw(bag):
-        out.setdefault(topic, []).append(raw)
-    return out
 
 
 def _series(bag: Path, topic: str, f) -> dict[int, float]:
