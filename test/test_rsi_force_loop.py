@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import json
 
+from bag_helpers import payloads_by_topic
 import pytest
-from test_rsi_cell import _by_topic, _series, force_loop, profile
+from test_rsi_cell import _series, force_loop, profile
 
 from launch_scripts.app.run import run_scenario
 from launch_scripts.bags.reader import read_decoded
@@ -56,7 +57,7 @@ def test_two_lockstep_runs_over_udp_give_identical_bags_equal_to_the_direct_run(
     assert all(r.summary['status'] == 'ok' for r in runs), [r.summary['reasons'] for r in runs]
     a, b = (next(r.bag.glob('*.mcap')).read_bytes() for r in runs[:2])
     assert a == b
-    la, d = _by_topic(runs[0].bag), _by_topic(runs[2].bag)
+    la, d = payloads_by_topic(runs[0].bag), payloads_by_topic(runs[2].bag)
     assert set(la) == set(d) and '/rsi/krc/state' in d
     for t in d:
         assert la[t] == d[t], t
